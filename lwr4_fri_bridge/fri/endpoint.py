@@ -1,0 +1,348 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The remote (PC) side of FRI 1.0 over UDP.
+
+:class:`FriEndpoint` binds a UDP port (default 49938), receives the KRC's measurement
+datagrams and answers each one to the address it came from. It fills the command header
+as the spec requires: its own counter, +1 per packet with uint16 wrap; ``reflSeqCount``
+equal to the answered measurement's ``sendSeqCount``; ``packetSize`` 376; ``datagramId``
+0x1005.
+
+Receiving never raises for bad input: datagrams of the wrong size or id, garbage,
+datagrams from a source other than the configured KRC address, and duplicated or stale
+(out-of-order) measurements are dropped and counted in :class:`EndpointStats`. Gaps in
+the KRC's counter are counted as lost measurements. Socket failures raise
+:class:`~lwr4_fri_bridge.errors.EndpointError`.
+
+The answer path writes only the header, the joint command and the KRL user data into one
+preallocated buffer, so a cycle allocates almost nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import enum
+import math
+import socket
+import struct
+import time
+
+from lwr4_fri_bridge.errors import EndpointError, ProtocolError
+from lwr4_fri_bridge.fri import protocol
+from lwr4_fri_bridge.fri.protocol import MeasurementPacket, RejectReason
+
+DEFAULT_PORT = 49938
+_RX_BUFFER_SIZE = 4096
+_HALF_RANGE = protocol.SEQ_MODULO // 2
+_RESYNC_AFTER_STALE = 8
+
+_HEADER_LE = struct.Struct('<4H')
+_JNT_POS_LE = struct.Struct('<7f')
+_KRL_LE = struct.Struct('<16f16iHH')
+_FLAGS_LE = struct.Struct('<I')
+_OFFSETS = protocol.field_offsets(protocol.CMD_FIELDS)
+_JNT_POS_OFFSET = _OFFSETS['cmd.jntPos'][0]
+_KRL_OFFSET = _OFFSETS['krl.realData'][0]
+_FLAGS_OFFSET = _OFFSETS['cmd.cmdFlags'][0]
+
+
+class SeqEvent(enum.Enum):
+    """How a measurement's ``sendSeqCount`` relates to the previous accepted one."""
+
+    FIRST = 'first'
+    IN_ORDER = 'in order'
+    GAP = 'gap'
+    DUPLICATE = 'duplicate'
+    STALE = 'out of order'
+    RESYNC = 'resynchronised'
+
+
+class SequenceTracker:
+    """
+    Classify the KRC's uint16 counter: in order, gaps (lost), duplicates, stale.
+
+    A forward step of 1..32767 (modulo 65536) is new data, ``step - 1`` of it lost; a
+    step of 0 is a duplicate; anything else is an older packet arriving late. After
+    ``resync_after`` stale packets in a row the tracker assumes the KRC restarted its
+    counter and follows the new one.
+    """
+
+    def __init__(self, resync_after: int = _RESYNC_AFTER_STALE) -> None:
+        """Start with no counter seen."""
+        self._last: int | None = None
+        self._stale_run = 0
+        self._resync_after = resync_after
+
+    def reset(self) -> None:
+        """Forget the last counter (the next packet is FIRST)."""
+        self._last = None
+        self._stale_run = 0
+
+    def classify(self, seq: int) -> tuple[SeqEvent, int]:
+        """
+        Classify one counter value and advance on new data.
+
+        :param seq: the measurement's ``sendSeqCount``
+        :return: the event and the number of measurements lost before this one
+        """
+        last = self._last
+        if last is None:
+            self._last = seq
+            return SeqEvent.FIRST, 0
+        step = (seq - last) & 0xFFFF
+        if step == 0:
+            return SeqEvent.DUPLICATE, 0
+        if step < _HALF_RANGE:
+            self._last = seq
+            self._stale_run = 0
+            return (SeqEvent.IN_ORDER, 0) if step == 1 else (SeqEvent.GAP, step - 1)
+        self._stale_run += 1
+        if self._stale_run >= self._resync_after:
+            self._last = seq
+            self._stale_run = 0
+            return SeqEvent.RESYNC, 0
+        return SeqEvent.STALE, 0
+
+
+@dataclass
+class EndpointStats:
+    """Counters of everything the endpoint received and sent (monotonic)."""
+
+    datagrams: int = 0
+    accepted: int = 0
+    rejected: dict[RejectReason, int] = field(
+        default_factory=lambda: dict.fromkeys(RejectReason, 0))
+    foreign: int = 0
+    lost: int = 0
+    duplicates: int = 0
+    stale: int = 0
+    resyncs: int = 0
+    sent: int = 0
+
+    @property
+    def rejected_total(self) -> int:
+        """Return the number of datagrams rejected by the decoder."""
+        return sum(self.rejected.values())
+
+
+class FriEndpoint:
+    """
+    UDP endpoint of the remote side: receive measurements, answer each with a command.
+
+    :param bind_address: local address to bind, e.g. ``'0.0.0.0'`` or ``'127.0.0.1'``
+    :param port: local UDP port (49938 by default; 0 picks a free one)
+    :param krc_address: if given, accept measurements only from this IP address
+        (everything else is dropped and counted as foreign)
+    :raises EndpointError: the socket cannot be created or bound
+    """
+
+    def __init__(self, bind_address: str = '0.0.0.0', port: int = DEFAULT_PORT, *,
+                 krc_address: str | None = None) -> None:
+        """Bind the socket and prepare the reusable command buffer."""
+        if not 0 <= port <= 65535:
+            raise ValueError(f'port {port} is outside 0..65535')
+        self._krc_ip = _resolve_ip(krc_address) if krc_address else None
+        try:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        except OSError as err:
+            raise EndpointError(f'cannot create a UDP socket: {err}') from err
+        try:
+            sock.bind((bind_address, port))
+        except OSError as err:
+            sock.close()
+            raise EndpointError(
+                f'cannot bind UDP {bind_address}:{port}: {err.strerror or err}') from err
+        self._sock = sock
+        self._timeout: float | None = -1.0
+        self._rx = bytearray(_RX_BUFFER_SIZE)
+        self._rx_view = memoryview(self._rx)
+        self._tx = bytearray(protocol.encode_command(protocol.CommandPacket()))
+        self._own_seq = 0
+        self._peer: tuple[str, int] | None = None
+        self._last_msr: MeasurementPacket | None = None
+        self._tracker = SequenceTracker()
+        self.stats = EndpointStats()
+        #: ``time.perf_counter_ns()`` when the last accepted measurement was received.
+        self.last_receive_ns = 0
+        #: The sequence event of the last accepted measurement.
+        self.last_event = SeqEvent.FIRST
+
+    # -- properties ---------------------------------------------------------------
+    @property
+    def address(self) -> tuple[str, int]:
+        """Return the bound (address, port); useful after binding port 0."""
+        return self._sock.getsockname()
+
+    @property
+    def peer(self) -> tuple[str, int] | None:
+        """Return the KRC's (address, port) that the next answer goes to, if known."""
+        return self._peer
+
+    @property
+    def own_seq_count(self) -> int:
+        """Return the ``sendSeqCount`` of the last command sent."""
+        return self._own_seq
+
+    # -- outgoing user data ------------------------------------------------------
+    def set_own_seq_count(self, seq: int) -> None:
+        """Set the counter so that the next command carries ``seq + 1`` (tests of the wrap)."""
+        self._own_seq = seq & 0xFFFF
+
+    def set_krl_data(self, *, ints: tuple[int, ...] | None = None,
+                     reals: tuple[float, ...] | None = None, bools: int | None = None) -> None:
+        """
+        Set the KRL user data sent with every following command.
+
+        :param ints: 16 values for ``$FRI_FRM_INT[1..16]``
+        :param reals: 16 values for ``$FRI_FRM_REA[1..16]``
+        :param bools: bitfield for ``$FRI_FRM_BOOL[1..16]`` (bit k-1 = index k)
+        """
+        values = list(_KRL_LE.unpack_from(self._tx, _KRL_OFFSET))
+        if reals is not None:
+            _check_len('reals', reals, protocol.USER_SIZE)
+            values[0:16] = reals
+        if ints is not None:
+            _check_len('ints', ints, protocol.USER_SIZE)
+            values[16:32] = ints
+        if bools is not None:
+            if not 0 <= bools <= 0xFFFF:
+                raise ValueError(f'bools bitfield {bools} does not fit 16 bits')
+            values[32] = bools
+        values[33] = 0
+        _KRL_LE.pack_into(self._tx, _KRL_OFFSET, *values)
+
+    def set_krl_int(self, index: int, value: int) -> None:
+        """Set ``$FRI_FRM_INT[index]`` (KRL index 1..16) for every following command."""
+        if not 1 <= index <= protocol.USER_SIZE:
+            raise ValueError(f'KRL int index {index} is outside 1..16')
+        struct.pack_into('<i', self._tx, _OFFSETS['krl.intData'][0] + 4 * (index - 1), value)
+
+    def set_cmd_flags(self, flags: int) -> None:
+        """Set ``cmdFlags`` (change it only in monitor mode, as friremote.h requires)."""
+        _FLAGS_LE.pack_into(self._tx, _FLAGS_OFFSET, flags)
+
+    # -- the exchange ---------------------------------------------------------------
+    def recv(self, timeout_s: float | None) -> MeasurementPacket | None:
+        """
+        Wait for the next new, valid measurement from the KRC.
+
+        Invalid, foreign, duplicated and stale datagrams are counted and skipped while the
+        timeout runs.
+
+        :param timeout_s: seconds to wait; ``None`` waits forever
+        :return: the measurement, or ``None`` on timeout
+        :raises EndpointError: the socket failed
+        """
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            if remaining != self._timeout:
+                self._sock.settimeout(remaining)
+                self._timeout = remaining
+            try:
+                n, source = self._sock.recvfrom_into(self._rx)
+            except (socket.timeout, BlockingIOError):
+                return None
+            except OSError as err:
+                raise EndpointError(f'receiving from the KRC failed: {err}') from err
+            msr = self._accept(n, source)
+            if msr is not None:
+                return msr
+            if remaining == 0.0:
+                return None
+
+    def _accept(self, n: int, source: tuple[str, int]) -> MeasurementPacket | None:
+        stats = self.stats
+        stats.datagrams += 1
+        if self._krc_ip is not None and source[0] != self._krc_ip:
+            stats.foreign += 1
+            return None
+        try:
+            msr = protocol.decode_measurement(self._rx_view[:n])
+        except ProtocolError as err:
+            stats.rejected[err.reason] += 1
+            return None
+        event, lost = self._tracker.classify(msr.send_seq_count)
+        if event is SeqEvent.DUPLICATE:
+            stats.duplicates += 1
+            return None
+        if event is SeqEvent.STALE:
+            stats.stale += 1
+            return None
+        if event is SeqEvent.RESYNC:
+            stats.resyncs += 1
+        stats.lost += lost
+        stats.accepted += 1
+        self.last_receive_ns = time.perf_counter_ns()
+        self.last_event = event
+        self._peer = source
+        self._last_msr = msr
+        return msr
+
+    def answer(self, jnt_pos: tuple[float, ...] | list[float]) -> None:
+        """
+        Answer the last accepted measurement with a joint position command.
+
+        :param jnt_pos: seven joint angles, rad, FRI order
+        :raises EndpointError: no measurement was received yet, or sending failed
+        """
+        msr = self._last_msr
+        if msr is None or self._peer is None:
+            raise EndpointError('no measurement received yet: nothing to answer')
+        seq = (self._own_seq + 1) & 0xFFFF
+        tx = self._tx
+        _HEADER_LE.pack_into(tx, 0, seq, msr.send_seq_count, protocol.CMD_SIZE,
+                             protocol.DATAGRAM_ID_CMD)
+        _JNT_POS_LE.pack_into(tx, _JNT_POS_OFFSET, *jnt_pos)
+        try:
+            self._sock.sendto(tx, self._peer)
+        except OSError as err:
+            raise EndpointError(f'sending to the KRC at {self._peer} failed: {err}') from err
+        self._own_seq = seq
+        self.stats.sent += 1
+
+    def answer_mirror(self) -> tuple[float, ...]:
+        """
+        Answer the last measurement with the KRC's own command (the mirror rule).
+
+        :return: the joint position sent, rad
+        """
+        if self._last_msr is None:
+            raise EndpointError('no measurement received yet: nothing to answer')
+        q = protocol.mirror_joint_position(self._last_msr)
+        self.answer(q)
+        return q
+
+    def last_command_bytes(self) -> bytes:
+        """Return a copy of the last command datagram as sent (for tests and logs)."""
+        return bytes(self._tx)
+
+    def close(self) -> None:
+        """Close the socket; never raises."""
+        try:
+            self._sock.close()
+        except OSError:
+            pass
+
+    def __enter__(self) -> FriEndpoint:
+        """Use the endpoint as a context manager that closes the socket."""
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Close the socket."""
+        self.close()
+
+
+def _check_len(name: str, values: tuple, n: int) -> None:
+    if len(values) != n:
+        raise ValueError(f'{name} needs {n} values, got {len(values)}')
+    if any(isinstance(v, float) and not math.isfinite(v) for v in values):
+        raise ValueError(f'{name} contains a non-finite value: {values}')
+
+
+def _resolve_ip(host: str) -> str:
+    try:
+        return socket.gethostbyname(host)
+    except OSError as err:
+        raise EndpointError(f'cannot resolve KRC address {host!r}: {err}') from err

@@ -1,0 +1,370 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+FRI 1.0 datagrams: ``tFriMsrData`` (916 bytes) and ``tFriCmdData`` (376 bytes).
+
+The layout is the one in ``shared/fri/FRI1_PROTOCOL.md`` and ``fri1_layout.json``:
+little-endian, no implicit padding, every field at the offset gcc computes for KUKA's
+``friComm.h``. Each datagram is described once, as an ordered table of fields; the
+``struct.Struct`` codecs, the dataclasses' field order and the offsets checked by the
+tests all come from that table.
+
+Units on the wire are SI: rad, m, Nm, N, s. Frames are 3x4 row-major ``[R|p]`` with the
+translation at indices 3, 7, 11. The Jacobian rows are X, Y, Z, RZ, RY, RX and wrenches
+are Fx, Fy, Fz, Tz, Ty, Tx (note the reversed rotation order).
+
+Everything here is pure (stdlib only) and allocation-light: decoding is one
+``unpack_from`` plus slicing, encoding is one ``pack_into`` a caller-owned buffer.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import operator
+import struct
+from typing import NamedTuple
+
+from lwr4_fri_bridge.errors import ProtocolError
+
+MSR_SIZE = 916
+CMD_SIZE = 376
+DATAGRAM_ID_MSR = 0x2006
+DATAGRAM_ID_CMD = 0x1005
+HEADER_SIZE = 8
+SEQ_MODULO = 0x10000
+USER_SIZE = 16
+N_JNT = 7
+
+# Command flags (cmd.cmdFlags). The velocity bits 0x0002 and 0x0200 are reserved.
+CMD_JNTPOS = 0x0001
+CMD_JNTTRQ = 0x0004
+CMD_JNTSTIFF = 0x0010
+CMD_JNTDAMP = 0x0020
+CMD_CARTPOS = 0x0100
+CMD_TCPFT = 0x0400
+CMD_CARTSTIFF = 0x1000
+CMD_CARTDAMP = 0x2000
+
+#: Drive power with all seven drives on (one bit per drive, A1 = bit 0).
+POWER_ALL_ON = 0x7F
+
+# FRI state values on the wire (mirrors lwr4_fri_bridge.types.FriState).
+STATE_CMD = 2
+
+
+class Field(NamedTuple):
+    """One leaf field: spec name, attribute name, struct code, element count."""
+
+    spec_name: str
+    attr: str
+    code: str
+    count: int
+
+
+def _f(spec_name: str, attr: str, code: str, count: int = 1) -> Field:
+    return Field(spec_name, attr, code, count)
+
+
+_HEADER_FIELDS = (
+    _f('head.sendSeqCount', 'send_seq_count', 'H'),
+    _f('head.reflSeqCount', 'refl_seq_count', 'H'),
+    _f('head.packetSize', 'packet_size', 'H'),
+    _f('head.datagramId', 'datagram_id', 'H'),
+)
+
+_KRL_FIELDS = (
+    _f('krl.realData', 'krl_real', 'f', USER_SIZE),
+    _f('krl.intData', 'krl_int', 'i', USER_SIZE),
+    _f('krl.boolData', 'krl_bool', 'H'),
+    _f('krl.fill', 'krl_fill', 'H'),
+)
+
+#: Leaf fields of ``tFriMsrData`` in wire order.
+MSR_FIELDS: tuple[Field, ...] = _HEADER_FIELDS + _KRL_FIELDS + (
+    _f('intf.timestamp', 'timestamp', 'f'),
+    _f('intf.state', 'state', 'H'),
+    _f('intf.quality', 'quality', 'H'),
+    _f('intf.desiredMsrSampleTime', 'desired_msr_sample_time', 'f'),
+    _f('intf.desiredCmdSampleTime', 'desired_cmd_sample_time', 'f'),
+    _f('intf.safetyLimits', 'safety_limits', 'f'),
+    _f('intf.stat.answerRate', 'answer_rate', 'f'),
+    _f('intf.stat.latency', 'latency', 'f'),
+    _f('intf.stat.jitter', 'jitter', 'f'),
+    _f('intf.stat.missRate', 'miss_rate', 'f'),
+    _f('intf.stat.missCounter', 'miss_counter', 'I'),
+    _f('robot.power', 'power', 'H'),
+    _f('robot.control', 'control', 'H'),
+    _f('robot.error', 'error', 'H'),
+    _f('robot.warning', 'warning', 'H'),
+    _f('robot.temperature', 'temperature', 'f', N_JNT),
+    _f('data.msrJntPos', 'msr_jnt_pos', 'f', N_JNT),
+    _f('data.msrCartPos', 'msr_cart_pos', 'f', 12),
+    _f('data.cmdJntPos', 'cmd_jnt_pos', 'f', N_JNT),
+    _f('data.cmdJntPosFriOffset', 'cmd_jnt_pos_fri_offset', 'f', N_JNT),
+    _f('data.cmdCartPos', 'cmd_cart_pos', 'f', 12),
+    _f('data.cmdCartPosFriOffset', 'cmd_cart_pos_fri_offset', 'f', 12),
+    _f('data.msrJntTrq', 'msr_jnt_trq', 'f', N_JNT),
+    _f('data.estExtJntTrq', 'est_ext_jnt_trq', 'f', N_JNT),
+    _f('data.estExtTcpFT', 'est_ext_tcp_ft', 'f', 6),
+    _f('data.jacobian', 'jacobian', 'f', 42),
+    _f('data.massMatrix', 'mass_matrix', 'f', 49),
+    _f('data.gravity', 'gravity', 'f', N_JNT),
+)
+
+#: Leaf fields of ``tFriCmdData`` in wire order.
+CMD_FIELDS: tuple[Field, ...] = _HEADER_FIELDS + _KRL_FIELDS + (
+    _f('cmd.cmdFlags', 'cmd_flags', 'I'),
+    _f('cmd.jntPos', 'jnt_pos', 'f', N_JNT),
+    _f('cmd.cartPos', 'cart_pos', 'f', 12),
+    _f('cmd.addJntTrq', 'add_jnt_trq', 'f', N_JNT),
+    _f('cmd.addTcpFT', 'add_tcp_ft', 'f', 6),
+    _f('cmd.jntStiffness', 'jnt_stiffness', 'f', N_JNT),
+    _f('cmd.jntDamping', 'jnt_damping', 'f', N_JNT),
+    _f('cmd.cartStiffness', 'cart_stiffness', 'f', 6),
+    _f('cmd.cartDamping', 'cart_damping', 'f', 6),
+)
+
+
+def _struct_for(table: tuple[Field, ...]) -> struct.Struct:
+    return struct.Struct('<' + ''.join(f'{f.count}{f.code}' for f in table))
+
+
+def field_offsets(table: tuple[Field, ...]) -> dict[str, tuple[int, int]]:
+    """
+    Compute each field's byte offset and size from the table.
+
+    :param table: ``MSR_FIELDS`` or ``CMD_FIELDS``
+    :return: spec name -> (offset, size) in bytes
+    """
+    offsets = {}
+    offset = 0
+    for f in table:
+        size = struct.calcsize('<' + f.code) * f.count
+        offsets[f.spec_name] = (offset, size)
+        offset += size
+    return offsets
+
+
+#: Little-endian codec of the whole measurement datagram.
+MSR_STRUCT_LE = _struct_for(MSR_FIELDS)
+#: Little-endian codec of the whole command datagram.
+CMD_STRUCT_LE = _struct_for(CMD_FIELDS)
+#: The header alone, for a cheap first look at any datagram.
+HEADER_STRUCT_LE = struct.Struct('<4H')
+
+assert MSR_STRUCT_LE.size == MSR_SIZE, MSR_STRUCT_LE.size
+assert CMD_STRUCT_LE.size == CMD_SIZE, CMD_STRUCT_LE.size
+
+
+def _slices(table: tuple[Field, ...]) -> tuple[tuple[int, int, bool], ...]:
+    """Flat-tuple (start, stop, is_scalar) for each field, in table order."""
+    out = []
+    pos = 0
+    for f in table:
+        out.append((pos, pos + f.count, f.count == 1))
+        pos += f.count
+    return tuple(out)
+
+
+class RejectReason(enum.Enum):
+    """Why a received datagram was not accepted as a measurement."""
+
+    WRONG_SIZE = 'wrong size'
+    WRONG_ID = 'wrong datagram id'
+    WRONG_PACKET_SIZE = 'packetSize field disagrees with the datagram length'
+    NON_FINITE = 'non-finite joint values'
+
+
+def _zeros(n: int) -> tuple[float, ...]:
+    return (0.0,) * n
+
+
+class MeasurementPacket(NamedTuple):
+    """
+    One decoded ``tFriMsrData`` (KRC -> remote), field for field.
+
+    An immutable NamedTuple (cheap to build every cycle). Attribute names are the spec's
+    in snake_case; arrays are tuples of Python floats (float32 values widened). Joint arrays are in FRI order A1, A2, E1, A3, A4, A5, A6.
+    """
+
+    send_seq_count: int = 0
+    refl_seq_count: int = 0
+    packet_size: int = MSR_SIZE
+    datagram_id: int = DATAGRAM_ID_MSR
+    krl_real: tuple[float, ...] = _zeros(USER_SIZE)
+    krl_int: tuple[int, ...] = (0,) * USER_SIZE
+    krl_bool: int = 0
+    krl_fill: int = 0
+    timestamp: float = 0.0
+    state: int = 0
+    quality: int = 0
+    desired_msr_sample_time: float = 0.0
+    desired_cmd_sample_time: float = 0.0
+    safety_limits: float = 0.0
+    answer_rate: float = 0.0
+    latency: float = 0.0
+    jitter: float = 0.0
+    miss_rate: float = 0.0
+    miss_counter: int = 0
+    power: int = 0
+    control: int = 0
+    error: int = 0
+    warning: int = 0
+    temperature: tuple[float, ...] = _zeros(N_JNT)
+    msr_jnt_pos: tuple[float, ...] = _zeros(N_JNT)
+    msr_cart_pos: tuple[float, ...] = _zeros(12)
+    cmd_jnt_pos: tuple[float, ...] = _zeros(N_JNT)
+    cmd_jnt_pos_fri_offset: tuple[float, ...] = _zeros(N_JNT)
+    cmd_cart_pos: tuple[float, ...] = _zeros(12)
+    cmd_cart_pos_fri_offset: tuple[float, ...] = _zeros(12)
+    msr_jnt_trq: tuple[float, ...] = _zeros(N_JNT)
+    est_ext_jnt_trq: tuple[float, ...] = _zeros(N_JNT)
+    est_ext_tcp_ft: tuple[float, ...] = _zeros(6)
+    jacobian: tuple[float, ...] = _zeros(42)
+    mass_matrix: tuple[float, ...] = _zeros(49)
+    gravity: tuple[float, ...] = _zeros(N_JNT)
+
+    def krl_bool_at(self, k: int) -> bool:
+        """Return ``$FRI_TO_BOOL[k]`` for KRL index k = 1..16 (bit k-1 of ``krl_bool``)."""
+        return bool(self.krl_bool >> (k - 1) & 1)
+
+
+class CommandPacket(NamedTuple):
+    """
+    One ``tFriCmdData`` (remote -> KRC), field for field.
+
+    Only the fields selected by ``cmd_flags`` are used by the KRC; the others are sent
+    as they are (zero by default).
+    """
+
+    send_seq_count: int = 0
+    refl_seq_count: int = 0
+    packet_size: int = CMD_SIZE
+    datagram_id: int = DATAGRAM_ID_CMD
+    krl_real: tuple[float, ...] = _zeros(USER_SIZE)
+    krl_int: tuple[int, ...] = (0,) * USER_SIZE
+    krl_bool: int = 0
+    krl_fill: int = 0
+    cmd_flags: int = CMD_JNTPOS
+    jnt_pos: tuple[float, ...] = _zeros(N_JNT)
+    cart_pos: tuple[float, ...] = _zeros(12)
+    add_jnt_trq: tuple[float, ...] = _zeros(N_JNT)
+    add_tcp_ft: tuple[float, ...] = _zeros(6)
+    jnt_stiffness: tuple[float, ...] = _zeros(N_JNT)
+    jnt_damping: tuple[float, ...] = _zeros(N_JNT)
+    cart_stiffness: tuple[float, ...] = _zeros(6)
+    cart_damping: tuple[float, ...] = _zeros(6)
+
+
+def _check_field_order(cls: type, table: tuple[Field, ...]) -> None:
+    names = cls._fields
+    expected = tuple(f.attr for f in table)
+    assert names == expected, (cls.__name__, names, expected)
+
+
+_check_field_order(MeasurementPacket, MSR_FIELDS)
+_check_field_order(CommandPacket, CMD_FIELDS)
+
+
+def _grouper(table: tuple[Field, ...]) -> operator.itemgetter:
+    """Build a C-level getter that turns the flat unpacked tuple into per-field items."""
+    return operator.itemgetter(*(a if scalar else slice(a, b) for a, b, scalar in _slices(table)))
+
+
+_MSR_GROUP = _grouper(MSR_FIELDS)
+_CMD_GROUP = _grouper(CMD_FIELDS)
+_new_tuple = tuple.__new__
+
+
+def _flatten(packet: object, table: tuple[Field, ...]) -> list:
+    flat: list = []
+    for f in table:
+        value = getattr(packet, f.attr)
+        if f.count == 1:
+            flat.append(value)
+        else:
+            if len(value) != f.count:
+                raise ValueError(f'{f.spec_name} needs {f.count} values, got {len(value)}')
+            flat.extend(value)
+    return flat
+
+
+def _check_header(data: bytes | bytearray | memoryview, size: int, datagram_id: int) -> None:
+    if len(data) != size:
+        raise ProtocolError(RejectReason.WRONG_SIZE,
+                            f'wrong size: datagram has {len(data)} bytes, expected {size}')
+    _, _, packet_size, dgram_id = HEADER_STRUCT_LE.unpack_from(data)
+    if dgram_id != datagram_id:
+        raise ProtocolError(RejectReason.WRONG_ID,
+                            f'wrong datagram id 0x{dgram_id:04x}, expected 0x{datagram_id:04x}')
+    if packet_size != size:
+        raise ProtocolError(RejectReason.WRONG_PACKET_SIZE,
+                            f'packetSize field says {packet_size} bytes, datagram has {size}')
+
+
+def decode_measurement(data: bytes | bytearray | memoryview) -> MeasurementPacket:
+    """
+    Decode one measurement datagram (KRC -> remote).
+
+    :param data: exactly 916 bytes
+    :return: the decoded packet
+    :raises ProtocolError: wrong length, wrong datagram id, a ``packetSize`` field that
+        disagrees, or non-finite joint values (``reason`` is a :class:`RejectReason`)
+    """
+    _check_header(data, MSR_SIZE, DATAGRAM_ID_MSR)
+    packet = _new_tuple(MeasurementPacket, _MSR_GROUP(MSR_STRUCT_LE.unpack_from(data)))
+    # The sum of floats is finite only if every term is: one cheap check for NaN/inf.
+    if not math.isfinite(sum(packet.msr_jnt_pos) + sum(packet.cmd_jnt_pos)
+                         + sum(packet.cmd_jnt_pos_fri_offset)):
+        raise ProtocolError(RejectReason.NON_FINITE,
+                            'non-finite joint values in measurement '
+                            f'{packet.send_seq_count}: msrJntPos={packet.msr_jnt_pos}')
+    return packet
+
+
+def encode_measurement(packet: MeasurementPacket) -> bytes:
+    """Encode a measurement datagram (used by the KRC simulator and tests)."""
+    return MSR_STRUCT_LE.pack(*_flatten(packet, MSR_FIELDS))
+
+
+def decode_command(data: bytes | bytearray | memoryview) -> CommandPacket:
+    """
+    Decode one command datagram (remote -> KRC).
+
+    :param data: exactly 376 bytes
+    :return: the decoded packet
+    :raises ProtocolError: wrong length, id or ``packetSize`` field
+    """
+    _check_header(data, CMD_SIZE, DATAGRAM_ID_CMD)
+    return _new_tuple(CommandPacket, _CMD_GROUP(CMD_STRUCT_LE.unpack_from(data)))
+
+
+def encode_command(packet: CommandPacket) -> bytes:
+    """Encode a command datagram."""
+    return CMD_STRUCT_LE.pack(*_flatten(packet, CMD_FIELDS))
+
+
+def encode_command_into(packet: CommandPacket, buffer: bytearray) -> None:
+    """Encode a command datagram into a caller-owned 376-byte buffer (no allocation of bytes)."""
+    CMD_STRUCT_LE.pack_into(buffer, 0, *_flatten(packet, CMD_FIELDS))
+
+
+def seq_next(seq: int) -> int:
+    """Return the uint16 counter after ``seq`` (65535 wraps to 0)."""
+    return (seq + 1) & 0xFFFF
+
+
+def mirror_joint_position(msr: MeasurementPacket) -> tuple[float, ...]:
+    """
+    Return the KRC's current total joint command, ``cmdJntPos + cmdJntPosFriOffset``.
+
+    This is what the remote must send outside command mode or with the drives off, so
+    that the switch into command mode is free of jumps.
+    """
+    return tuple(a + b for a, b in zip(msr.cmd_jnt_pos, msr.cmd_jnt_pos_fri_offset))
+
+
+def must_mirror(msr: MeasurementPacket) -> bool:
+    """Return True when the KRC ignores commands: not in command mode, or drives off."""
+    return msr.state != STATE_CMD or msr.power == 0

@@ -1,0 +1,215 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""The remote-side endpoint back to back with a hand-driven KRC socket over loopback UDP."""
+
+import socket
+import time
+
+from lwr4_fri_bridge.errors import EndpointError
+from lwr4_fri_bridge.fri import protocol as p
+from lwr4_fri_bridge.fri.endpoint import FriEndpoint, SeqEvent, SequenceTracker
+from lwr4_fri_bridge.fri.protocol import MeasurementPacket, RejectReason
+import pytest
+
+TIMEOUT_S = 1.0
+
+
+class FakeKrc:
+    """A bare UDP socket that sends measurements and reads the answers."""
+
+    def __init__(self, endpoint: FriEndpoint, host: str = '127.0.0.1') -> None:
+        """Bind an ephemeral port on ``host``."""
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, 0))
+        self.sock.settimeout(TIMEOUT_S)
+        self.target = endpoint.address
+
+    def send(self, seq: int, **fields) -> None:
+        """Send one measurement with the given counter."""
+        packet = MeasurementPacket(send_seq_count=seq, **fields)
+        self.sock.sendto(p.encode_measurement(packet), self.target)
+
+    def raw(self, data: bytes) -> None:
+        """Send arbitrary bytes to the endpoint."""
+        self.sock.sendto(data, self.target)
+
+    def answer(self) -> p.CommandPacket:
+        """Receive and decode one command."""
+        return p.decode_command(self.sock.recv(4096))
+
+    def close(self) -> None:
+        """Close the socket."""
+        self.sock.close()
+
+
+@pytest.fixture
+def endpoint():
+    """An endpoint on an ephemeral loopback port."""
+    ep = FriEndpoint('127.0.0.1', 0)
+    yield ep
+    ep.close()
+
+
+@pytest.fixture
+def krc(endpoint):
+    """A fake KRC aimed at the endpoint."""
+    k = FakeKrc(endpoint)
+    yield k
+    k.close()
+
+
+def _exchange(endpoint, krc, seq, q=(0.0,) * 7):
+    krc.send(seq)
+    msr = endpoint.recv(TIMEOUT_S)
+    assert msr is not None and msr.send_seq_count == seq
+    endpoint.answer(q)
+    return krc.answer()
+
+
+def test_header_follows_the_spec(endpoint, krc):
+    """Own counter +1 per packet, reflSeqCount = answered sendSeqCount, size, id, fill 0."""
+    first = _exchange(endpoint, krc, 100, (0.5,) * 7)
+    second = _exchange(endpoint, krc, 101)
+    assert second.send_seq_count == (first.send_seq_count + 1) & 0xFFFF
+    assert (first.refl_seq_count, second.refl_seq_count) == (100, 101)
+    for cmd in (first, second):
+        assert cmd.packet_size == 376 and cmd.datagram_id == 0x1005 and cmd.krl_fill == 0
+        assert cmd.cmd_flags == p.CMD_JNTPOS
+    assert first.jnt_pos == (0.5,) * 7
+
+
+def test_own_counter_wraps(endpoint, krc):
+    """After 65535 the endpoint's counter continues at 0."""
+    endpoint.set_own_seq_count(65534)
+    seqs = [_exchange(endpoint, krc, s).send_seq_count for s in (1, 2, 3)]
+    assert seqs == [65535, 0, 1]
+
+
+def test_krc_counter_wrap_is_in_order(endpoint, krc):
+    """65535 followed by 0 is the next measurement, not a gap."""
+    _exchange(endpoint, krc, 65535)
+    _exchange(endpoint, krc, 0)
+    assert endpoint.last_event is SeqEvent.IN_ORDER
+    assert endpoint.stats.lost == 0
+
+
+def test_answers_go_to_the_measurement_source(endpoint):
+    """Each answer goes back to the address and port the measurement came from."""
+    a, b = FakeKrc(endpoint), FakeKrc(endpoint)
+    try:
+        a.send(1)
+        assert endpoint.recv(TIMEOUT_S) is not None
+        endpoint.answer((0.0,) * 7)
+        assert a.answer().refl_seq_count == 1
+        b.send(2)
+        assert endpoint.recv(TIMEOUT_S) is not None
+        endpoint.answer((0.0,) * 7)
+        assert b.answer().refl_seq_count == 2
+        assert endpoint.peer == b.sock.getsockname()
+    finally:
+        a.close()
+        b.close()
+
+
+def test_lost_duplicate_and_stale_measurements_are_counted(endpoint, krc):
+    """Gaps count as lost; duplicates and late old packets are dropped, not answered."""
+    _exchange(endpoint, krc, 10)
+    _exchange(endpoint, krc, 13)
+    assert endpoint.last_event is SeqEvent.GAP and endpoint.stats.lost == 2
+    krc.send(13)
+    krc.send(12)
+    krc.send(14)
+    msr = endpoint.recv(TIMEOUT_S)
+    assert msr.send_seq_count == 14
+    assert endpoint.stats.duplicates == 1 and endpoint.stats.stale == 1
+    endpoint.answer((0.0,) * 7)
+    assert krc.answer().refl_seq_count == 14
+    krc.sock.settimeout(0.05)
+    with pytest.raises(socket.timeout):
+        krc.answer()
+
+
+def test_garbage_is_rejected_and_the_exchange_goes_on(endpoint, krc):
+    """Wrong size, wrong id and NaN datagrams are counted by reason and skipped."""
+    _exchange(endpoint, krc, 1)
+    krc.raw(b'\x00' * 20)
+    krc.raw(p.encode_command(p.CommandPacket()))
+    wrong_id = bytearray(p.encode_measurement(MeasurementPacket(send_seq_count=2)))
+    wrong_id[6:8] = b'\x00\x00'
+    krc.raw(bytes(wrong_id))
+    krc.send(2, msr_jnt_pos=(float('nan'),) * 7)
+    cmd = _exchange(endpoint, krc, 3)
+    assert cmd.refl_seq_count == 3
+    rejected = endpoint.stats.rejected
+    assert rejected[RejectReason.WRONG_SIZE] == 2
+    assert rejected[RejectReason.WRONG_ID] == 1
+    assert rejected[RejectReason.NON_FINITE] == 1
+    assert endpoint.stats.accepted == 2 and endpoint.stats.lost == 1
+
+
+def test_foreign_sources_are_dropped_when_a_krc_address_is_set():
+    """With krc_address set, a measurement from another host is dropped and counted."""
+    ep = FriEndpoint('127.0.0.1', 0, krc_address='127.0.0.2')
+    good, foreign = FakeKrc(ep, '127.0.0.2'), FakeKrc(ep, '127.0.0.3')
+    try:
+        foreign.send(1)
+        good.send(2)
+        msr = ep.recv(TIMEOUT_S)
+        assert msr.send_seq_count == 2
+        assert ep.stats.foreign == 1
+        ep.answer((0.0,) * 7)
+        assert good.answer().refl_seq_count == 2
+    finally:
+        ep.close()
+        good.close()
+        foreign.close()
+
+
+def test_recv_times_out_with_none(endpoint):
+    """No datagram within the timeout returns None, roughly on time."""
+    start = time.monotonic()
+    assert endpoint.recv(0.05) is None
+    assert 0.04 <= time.monotonic() - start < 1.0
+
+
+def test_krl_user_data_is_sent(endpoint, krc):
+    """KRL ints, reals and bools set on the endpoint travel in every following command."""
+    endpoint.set_krl_int(1, 1)
+    endpoint.set_krl_data(reals=tuple(float(i) for i in range(16)), bools=0b101)
+    cmd = _exchange(endpoint, krc, 1)
+    assert cmd.krl_int[0] == 1 and cmd.krl_real[15] == 15.0 and cmd.krl_bool == 0b101
+    with pytest.raises(ValueError, match='outside 1..16'):
+        endpoint.set_krl_int(17, 0)
+    with pytest.raises(ValueError, match='16 values'):
+        endpoint.set_krl_data(ints=(0,) * 3)
+
+
+def test_answer_mirror_sends_the_krc_command(endpoint, krc):
+    """answer_mirror sends cmdJntPos + cmdJntPosFriOffset."""
+    krc.send(1, cmd_jnt_pos=(0.5,) * 7, cmd_jnt_pos_fri_offset=(0.25,) * 7)
+    endpoint.recv(TIMEOUT_S)
+    assert endpoint.answer_mirror() == (0.75,) * 7
+    assert krc.answer().jnt_pos == (0.75,) * 7
+
+
+def test_errors_are_specific():
+    """Answering before any measurement, or binding a taken port, raises EndpointError."""
+    ep = FriEndpoint('127.0.0.1', 0)
+    try:
+        with pytest.raises(EndpointError, match='no measurement received yet'):
+            ep.answer((0.0,) * 7)
+        with pytest.raises(EndpointError, match='cannot bind UDP 127.0.0.1:'):
+            FriEndpoint('127.0.0.1', ep.address[1])
+    finally:
+        ep.close()
+    with pytest.raises(ValueError, match='port 70000'):
+        FriEndpoint('127.0.0.1', 70000)
+
+
+def test_sequence_tracker_resynchronises_after_a_restart():
+    """After eight stale counters in a row the tracker follows the KRC's new counter."""
+    tracker = SequenceTracker()
+    assert tracker.classify(20000) == (SeqEvent.FIRST, 0)
+    events = [tracker.classify(s)[0] for s in range(1, 9)]
+    assert events[:7] == [SeqEvent.STALE] * 7 and events[7] is SeqEvent.RESYNC
+    assert tracker.classify(9) == (SeqEvent.IN_ORDER, 0)

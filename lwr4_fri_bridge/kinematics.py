@@ -3,12 +3,34 @@
 """
 Kinematics of the KUKA LWR4+ (numpy and the standard library only, no ROS).
 
-The public facade: import every kinematics name from here. The model, frames and units are
-documented in :mod:`lwr4_fri_bridge.chain`.
+The public facade: import every kinematics name from here.
+
+- the model, frames, forward kinematics and Jacobian: :mod:`lwr4_fri_bridge.chain`;
+- the closed-form inverse kinematics, the elbow angle psi and the solution families:
+  :mod:`lwr4_fri_bridge.ik_srs` (definitions, singularities), :mod:`lwr4_fri_bridge.ik_solve`
+  (choice of branch), :mod:`lwr4_fri_bridge.ik_limits` (feasible psi intervals) and
+  :mod:`lwr4_fri_bridge.ik_batch` (many poses at once);
+- pose conversions (KUKA X, Y, Z, A, B, C and quaternions): :mod:`lwr4_fri_bridge.pose`;
+- named tools and the world offset from configuration: :mod:`lwr4_fri_bridge.tools`.
 """
 
 from .chain import DH_A, DH_ALPHA, DH_D, forward_kinematics, jacobian, joint_frames
+from .ik_batch import BatchSolution, inverse_kinematics_batch
+from .ik_limits import feasible_intervals
+from .ik_solve import all_solutions, best_solution, inverse_kinematics
+from .ik_srs import (DEFAULT_WEIGHTS, elbow_angle, FAMILIES, Family, geometry, REACH_M,
+                     Solution, solution_family, target_rows)
+from .pose import (abc_from_rotation, kuka_from_matrix, matrix_from_kuka,
+                   matrix_from_quaternion, matrix_from_xyzabc, quaternion_from_matrix,
+                   rotation_from_abc, xyzabc_from_matrix)
+from .tools import load_tool_config, tool_config_from_params, ToolConfig
 
 __all__ = [
-    'DH_A', 'DH_ALPHA', 'DH_D', 'forward_kinematics', 'jacobian', 'joint_frames',
+    'BatchSolution', 'DEFAULT_WEIGHTS', 'DH_A', 'DH_ALPHA', 'DH_D', 'FAMILIES', 'Family',
+    'REACH_M', 'Solution', 'ToolConfig', 'abc_from_rotation', 'all_solutions', 'best_solution',
+    'elbow_angle', 'feasible_intervals', 'forward_kinematics', 'geometry', 'inverse_kinematics',
+    'inverse_kinematics_batch', 'jacobian', 'joint_frames', 'kuka_from_matrix',
+    'load_tool_config', 'matrix_from_kuka', 'matrix_from_quaternion', 'matrix_from_xyzabc',
+    'quaternion_from_matrix', 'rotation_from_abc', 'solution_family', 'target_rows',
+    'tool_config_from_params', 'xyzabc_from_matrix',
 ]

@@ -73,7 +73,8 @@ def _e1_psis(g: GeometryArrays, e1: float, fallback: FloatArray) -> tuple[FloatA
 def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
                              tool: FloatArray | None = None,
                              elbow_angle: float | FloatArray | None = None,
-                             e1: float | None = None, family: Family | None = None,
+                             e1: float | None = None,
+                             family: Family | FloatArray | None = None,
                              weights: Sequence[float] | None = None,
                              limits: JointLimits = LWR4_LIMITS) -> BatchSolution:
     """
@@ -84,7 +85,7 @@ def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
     :param tool: 4x4 transform flange -> tool centre point, or None
     :param elbow_angle: elbow angle psi to hold, scalar or (N,), rad
     :param e1: value of E1 to hold, rad
-    :param family: only this family, or None
+    :param family: only this family, or one per pose as an (N, 3) array of signs, or None
     :param weights: seven weights of the distance to the seed
     :param limits: joint limits
     :return: :class:`BatchSolution` with q (N, 7) and ok (N,)
@@ -98,6 +99,11 @@ def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
     if not (np.all(np.isfinite(poses_arr)) and np.all(np.isfinite(seeds))):
         raise ValueError('poses and seeds must be finite')
     check_redundancy_args(None if elbow_angle is None else 0.0, e1)
+    families = None
+    if family is not None:
+        families = np.broadcast_to(np.asarray(family), (count, 3))
+        if not np.all(np.abs(families) == 1):
+            raise ValueError('family signs must be +1 or -1')
     w = np.array(check_weights(weights))
     flange = poses_arr
     if tool is not None:
@@ -123,9 +129,9 @@ def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
                 good = psi_ok[:, k] & np.all((q >= lower) & (q <= upper), axis=-1)
                 if e1 is not None:
                     good &= np.abs(wrap(q[:, 2] - e1)) < 0.5 * _PI
-                if family is not None:
+                if families is not None:
                     sign = np.where(np.copysign(1.0, q[:, [1, 3, 5]]) > 0.0, 1, -1)
-                    good &= np.all(sign == np.array(family), axis=-1)
+                    good &= np.all(sign == families, axis=-1)
                 candidates.append(q)
                 valid.append(good)
     cand = np.stack(candidates, axis=1)                   # (N, K, 7)
@@ -140,7 +146,8 @@ def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
         # psi (with a fixed psi or E1 there is nothing more to find).
         for i in np.flatnonzero(~ok & g.reachable):
             try:
-                q_out[i] = solve(flange[i], seeds[i], family=family, weights=w.tolist(),
+                row_family = None if families is None else Family(*families[i].tolist())
+                q_out[i] = solve(flange[i], seeds[i], family=row_family, weights=w.tolist(),
                                  limits=limits)[1]
                 ok[i] = True
             except KinematicsError:

@@ -567,3 +567,17 @@ def test_batch_reports_unreachable_rows():
     assert result.ok.tolist() == [False, True]
     assert np.all(np.isnan(result.q[0]))
     _assert_reproduces(result.q[1], near)
+
+
+def test_batch_accepts_one_family_per_pose():
+    """A (N, 3) family array asks each pose for its own family; psi and family come back."""
+    rng = np.random.default_rng(24)
+    configs = _random_q(rng, 200)
+    poses = np.array([forward_kinematics(q) for q in configs])
+    families = np.array([solution_family(q) for q in configs])
+    psis = np.array([elbow_angle(q) for q in configs])
+    result = inverse_kinematics_batch(poses, np.zeros(7), elbow_angle=psis, family=families)
+    assert result.ok.all()
+    np.testing.assert_allclose(result.q, configs, atol=1e-9)
+    with pytest.raises(ValueError, match='family'):
+        inverse_kinematics_batch(poses, np.zeros(7), family=np.zeros((200, 3)))

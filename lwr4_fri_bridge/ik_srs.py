@@ -20,8 +20,8 @@ the axis SW to E): ``psi = 0`` is the elbow straight up in the vertical plane, `
 straight down, ``psi = +pi/2`` to the left seen from S towards W. ``m`` is taken from the
 elbow axis (``m = sign(A3) * u x z3``), so psi stays defined when the arm is stretched.
 psi does not depend on the solution family: the eight branches at one psi share the elbow
-position. When W lies on the A1 axis (closer than ``AXIS_EPS_M``) the vertical plane is
-undefined and ``n`` uses the base x axis as the plane's direction.
+position. When W lies on the A1 axis (horizontal part of ``u`` below ``AXIS_EPS``) the
+vertical plane is undefined and ``n`` uses the base x axis as the plane's direction.
 
 **Families.** The branches at one psi are told apart by the signs of A2 (shoulder), A3
 (elbow) and A5 (wrist), each +1 or -1 (``math.copysign``: -0.0 counts as -1):
@@ -58,8 +58,8 @@ from .types import FloatArray, JOINT_NAMES_FRI, JointLimits, N_JOINTS
 
 #: Below this ``|sin|`` of A2 or A5 the shoulder or wrist counts as singular (seed rule).
 SINGULAR_EPS = 1e-10
-#: W closer than this to the A1 axis (horizontal part of ``u``) uses the fallback plane.
-AXIS_EPS_M = 1e-12
+#: Below this horizontal part of the unit vector ``u`` W counts as on the A1 axis.
+AXIS_EPS = 1e-12
 #: Default inverse kinematics: below this distance of W from the A1 axis, keep the elbow.
 BLEND_NEAR_M = 0.01
 #: Default inverse kinematics: beyond this distance of W from the A1 axis, keep psi.
@@ -139,7 +139,7 @@ def reference_direction(ux: float, uy: float, uz: float) -> tuple[float, float, 
     :param uz: z of ``u``
     """
     h = math.sqrt(ux * ux + uy * uy)
-    if h < AXIS_EPS_M:
+    if h < AXIS_EPS:
         # W on the A1 axis: the plane through the base x axis, with the limit direction
         # (-uz, 0, 0) made exactly perpendicular to u.
         vx = -uz - (-uz * ux) * ux

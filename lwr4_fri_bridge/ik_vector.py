@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .chain import D_BS, D_EW, D_SE, D_WF
-from .ik_srs import AXIS_EPS_M, Geometry, REACH_M, SINGULAR_EPS
+from .ik_srs import AXIS_EPS, Geometry, REACH_M, SINGULAR_EPS
 from .types import FloatArray
 
 _PI = np.pi
@@ -54,7 +54,7 @@ def reference_directions(u: FloatArray) -> FloatArray:
     """Return the psi = 0 elbow direction for unit shoulder-to-wrist vectors ``u`` (..., 3)."""
     ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
     h = np.hypot(ux, uy)
-    on_axis = h < AXIS_EPS_M
+    on_axis = h < AXIS_EPS
     with np.errstate(divide='ignore', invalid='ignore'):
         n = np.stack((-uz * ux / h, -uz * uy / h, h), axis=-1)
     if np.any(on_axis):

@@ -123,40 +123,48 @@ def kuka_from_matrix(pose: Sequence[Sequence[float]] | FloatArray) -> tuple[floa
     return (x * 1e3, y * 1e3, z * 1e3, math.degrees(a), math.degrees(b), math.degrees(c))
 
 
+def quaternion_from_rows(rows: Sequence[float]) -> tuple[float, float, float, float]:
+    """
+    Return the unit quaternion ``(x, y, z, w)``, ``w >= 0``, of a 3x4 row-major frame.
+
+    The scalar fast path (Python floats, no numpy) behind :func:`quaternion_from_matrix`,
+    cheap enough to convert every pose published at the FRI rate. Uses the largest of the
+    four diagonal combinations (Shepperd's method), so it is accurate for every rotation.
+
+    :param rows: ``[r00 r01 r02 px r10 r11 r12 py r20 r21 r22 pz]`` (the FRI frame layout)
+    """
+    m00, m01, m02, _, m10, m11, m12, _, m20, m21, m22, _ = rows
+    trace = m00 + m11 + m22
+    if trace >= max(m00, m11, m22):
+        s = 2.0 * math.sqrt(max(0.0, 1.0 + trace))
+        x, y, z, w = (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s
+    elif m00 >= m11 and m00 >= m22:
+        s = 2.0 * math.sqrt(max(0.0, 1.0 + m00 - m11 - m22))
+        x, y, z, w = 0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s
+    elif m11 >= m22:
+        s = 2.0 * math.sqrt(max(0.0, 1.0 + m11 - m00 - m22))
+        x, y, z, w = (m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s
+    else:
+        s = 2.0 * math.sqrt(max(0.0, 1.0 + m22 - m00 - m11))
+        x, y, z, w = (m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if w < 0.0:
+        norm = -norm
+    return x / norm, y / norm, z / norm, w / norm
+
+
 def quaternion_from_matrix(pose: Sequence[Sequence[float]] | FloatArray
                            ) -> tuple[float, float, float, float]:
     """
     Return the unit quaternion ``(x, y, z, w)``, ``w >= 0``, of a rotation or transform.
 
-    Uses the largest of the four diagonal combinations (Shepperd's method), so it is accurate
-    for every rotation.
-
     :param pose: 3x3 rotation or 4x4 transform
     :raises ValueError: if ``pose`` is not a finite 3x3 or 4x4 array
     """
     r = _matrix(pose)
-    m00, m11, m22 = r[0, 0], r[1, 1], r[2, 2]
-    trace = m00 + m11 + m22
-    if trace >= max(m00, m11, m22):
-        s = 2.0 * math.sqrt(max(0.0, 1.0 + trace))
-        quat = ((r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s,
-                0.25 * s)
-    elif m00 >= m11 and m00 >= m22:
-        s = 2.0 * math.sqrt(max(0.0, 1.0 + m00 - m11 - m22))
-        quat = (0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s,
-                (r[2, 1] - r[1, 2]) / s)
-    elif m11 >= m22:
-        s = 2.0 * math.sqrt(max(0.0, 1.0 + m11 - m00 - m22))
-        quat = ((r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s,
-                (r[0, 2] - r[2, 0]) / s)
-    else:
-        s = 2.0 * math.sqrt(max(0.0, 1.0 + m22 - m00 - m11))
-        quat = ((r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s,
-                (r[1, 0] - r[0, 1]) / s)
-    norm = math.sqrt(sum(v * v for v in quat))
-    sign = 1.0 if quat[3] >= 0.0 else -1.0
-    x, y, z, w = (float(sign * v / norm) for v in quat)
-    return x, y, z, w
+    rows = (r[0, 0], r[0, 1], r[0, 2], 0.0, r[1, 0], r[1, 1], r[1, 2], 0.0,
+            r[2, 0], r[2, 1], r[2, 2], 0.0)
+    return quaternion_from_rows(tuple(float(v) for v in rows))
 
 
 def matrix_from_quaternion(quaternion: Sequence[float],

@@ -25,6 +25,7 @@ setup(
         _share('config', 'config/*.yaml'),
         _share('msg_docs', 'msg_docs/*.md'),
         _share('krl', 'krl/*'),
+        _share('urdf', 'urdf/*.urdf'),
     ],
     python_requires='>=3.10',
     install_requires=['setuptools', 'numpy', 'ruckig', 'PyYAML'],

@@ -1,0 +1,207 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The simulated LWR4+: a stiff joint position servo plus the data a KRC reports (pure).
+
+* **Servo.** Each joint follows its command as a first-order lag with time constant
+  ``SERVO_TIME_CONSTANT_S`` (4 ms), discretised exactly per cycle, and stays inside the
+  datasheet limits. With the drives off the brakes hold the joints where they are.
+* **Cartesian data.** ``msrCartPos`` is the flange pose from
+  :func:`lwr4_fri_bridge.kinematics.forward_kinematics` as a 3x4 row-major ``[R|p]``
+  (translation at 3, 7, 11). ``jacobian`` is :func:`~lwr4_fri_bridge.kinematics.jacobian`
+  with its angular rows reordered to the wire's X, Y, Z, RZ, RY, RX.
+* **Dynamics.** A point-mass model: link ``i`` (moved by joint ``i``) has the mass
+  ``LINK_MASSES_KG[i]`` at the midpoint between the origins of DH frames ``i + 1`` and
+  ``i + 2`` (the flange for the last link). ``gravity`` is the joint torque that holds the
+  arm against gravity (the gradient of the potential energy), ``massMatrix`` is
+  ``sum m J_c^T J_c`` plus a reflected rotor inertia on the diagonal, and ``msrJntTrq`` is
+  gravity plus a servo term ``K (q_cmd - q_msr)``.
+  External torques are zero. Pose and Jacobian are exact every cycle; the model terms are
+  refreshed every 10 ms while the arm moves (at 2 rad/s that is at most 0.5 Nm off).
+* **Temperatures.** 30 degC plus a slow first-order rise with the square of the torque.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import math
+from typing import NamedTuple
+
+from lwr4_fri_bridge import kinematics
+from lwr4_fri_bridge.types import JointLimits, LWR4_LIMITS, N_JOINTS
+import numpy as np
+
+#: Time constant of the position servo, s.
+SERVO_TIME_CONSTANT_S = 0.004
+#: Servo stiffness used for the torque reading, Nm/rad.
+SERVO_STIFFNESS_NM_PER_RAD = 2000.0
+#: Point masses of the seven links (about 16 kg in all), kg.
+LINK_MASSES_KG = (2.7, 2.7, 2.7, 2.7, 2.7, 1.6, 0.3)
+#: Reflected rotor inertia added to the mass matrix diagonal, kg m^2.
+ROTOR_INERTIA_KGM2 = (0.4, 0.4, 0.3, 0.3, 0.15, 0.05, 0.05)
+GRAVITY_M_S2 = 9.81
+AMBIENT_TEMPERATURE_C = 30.0
+#: Temperature rise at full rated torque, K, and its time constant, s.
+TEMPERATURE_RISE_K = 20.0
+THERMAL_TIME_CONSTANT_S = 60.0
+#: Refresh period of the model terms (gravity, mass matrix) while the arm moves, s.
+MODEL_PERIOD_S = 0.01
+#: Refresh period of the temperatures, s.
+THERMAL_PERIOD_S = 0.1
+
+# Wire order of the Jacobian rows: X, Y, Z, RZ, RY, RX from kinematics' x, y, z, wx, wy, wz.
+_JACOBIAN_ROWS = (0, 1, 2, 5, 4, 3)
+_LINK_JOINT_MASK = np.triu(np.ones((N_JOINTS, N_JOINTS)))  # joint i moves link j if j >= i
+_MASSES = np.array(LINK_MASSES_KG)
+_ROTOR = np.diag(ROTOR_INERTIA_KGM2)
+
+Frame12 = tuple[float, ...]
+
+
+class ArmData(NamedTuple):
+    """Everything the measurement reports about the arm, as wire-ready tuples."""
+
+    msr_jnt_pos: tuple[float, ...]
+    msr_cart_pos: Frame12
+    msr_jnt_trq: tuple[float, ...]
+    gravity: tuple[float, ...]
+    jacobian: tuple[float, ...]
+    mass_matrix: tuple[float, ...]
+    temperature: tuple[float, ...]
+
+
+def frame_rows(matrix: np.ndarray) -> Frame12:
+    """Return the top three rows of a 4x4 transform as 12 floats, row-major ``[R|p]``."""
+    return tuple(matrix[:3, :].ravel().tolist())
+
+
+def relative_rows(a: Frame12, b: Frame12) -> Frame12:
+    """Return ``inv(a) @ b`` for two rigid transforms given as 12 floats (3x4 row-major)."""
+    a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23 = a
+    b00, b01, b02, b03, b10, b11, b12, b13, b20, b21, b22, b23 = b
+    dx, dy, dz = b03 - a03, b13 - a13, b23 - a23
+    # inv(a) = [R^T | -R^T p]: row i of R^T is column i of R.
+    return (a00 * b00 + a10 * b10 + a20 * b20, a00 * b01 + a10 * b11 + a20 * b21,
+            a00 * b02 + a10 * b12 + a20 * b22, a00 * dx + a10 * dy + a20 * dz,
+            a01 * b00 + a11 * b10 + a21 * b20, a01 * b01 + a11 * b11 + a21 * b21,
+            a01 * b02 + a11 * b12 + a21 * b22, a01 * dx + a11 * dy + a21 * dz,
+            a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21,
+            a02 * b02 + a12 * b12 + a22 * b22, a02 * dx + a12 * dy + a22 * dz)
+
+
+def dynamics(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the gravity torques (7,) and the joint mass matrix (7, 7) of the point-mass model.
+
+    :param frames: the link frames, :func:`lwr4_fri_bridge.kinematics.joint_frames` (8, 4, 4)
+    """
+    origins = frames[:, :3, 3]  # (8, 3): base, frames 1..7
+    axes = frames[:N_JOINTS, :3, 2]  # joint i turns about z of frame i
+    centres = 0.5 * (origins[1:] + np.vstack((origins[2:], origins[-1:])))  # link masses
+    lever = centres[None, :, :] - origins[:N_JOINTS, None, :]  # (joint, link, 3)
+    ax, ay, az = axes[:, 0:1], axes[:, 1:2], axes[:, 2:3]
+    lx, ly, lz = lever[:, :, 0], lever[:, :, 1], lever[:, :, 2]
+    # Linear velocity Jacobians of the point masses, one component at a time (no np.cross:
+    # it costs more than the whole product on arrays this small).
+    jx = (ay * lz - az * ly) * _LINK_JOINT_MASK
+    jy = (az * lx - ax * lz) * _LINK_JOINT_MASK
+    jz = (ax * ly - ay * lx) * _LINK_JOINT_MASK
+    m = _MASSES
+    gravity = GRAVITY_M_S2 * (jz @ m)
+    mass = (jx * m) @ jx.T + (jy * m) @ jy.T + (jz * m) @ jz.T + _ROTOR
+    return gravity, mass
+
+
+class ArmModel:
+    """
+    The arm's state, advanced one cycle at a time.
+
+    :param q0: initial joint positions, FRI order, rad (inside the limits)
+    :param limits: joint limits the servo stays within
+    :param servo_time_constant_s: time constant of the position servo, s
+    """
+
+    def __init__(self, q0: Sequence[float], *, limits: JointLimits = LWR4_LIMITS,
+                 servo_time_constant_s: float = SERVO_TIME_CONSTANT_S) -> None:
+        """Start at rest at ``q0``."""
+        q = [float(v) for v in q0]
+        if len(q) != N_JOINTS or not all(math.isfinite(v) for v in q):
+            raise ValueError(f'initial joints need {N_JOINTS} finite values, got {q0!r}')
+        for i, (v, lo, hi) in enumerate(zip(q, limits.lower, limits.upper)):
+            if not lo <= v <= hi:
+                raise ValueError(f'initial joint {i + 1} at {math.degrees(v):.2f} deg is outside '
+                                 f'[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg')
+        self._limits = limits
+        self._tau = servo_time_constant_s
+        self._alpha_for: dict[float, float] = {}
+        self.q = q
+        self.temperature = (AMBIENT_TEMPERATURE_C,) * N_JOINTS
+        self._clock_s = 0.0
+        self._thermal_s = 0.0
+        self._kin_q: tuple[float, ...] | None = None
+        self._kin: tuple = ()
+        self._model_q: tuple[float, ...] | None = None
+        self._model_s = 0.0
+        self._model: tuple = ()
+
+    def _alpha(self, dt_s: float) -> float:
+        alpha = self._alpha_for.get(dt_s)
+        if alpha is None:
+            alpha = 1.0 - math.exp(-dt_s / self._tau) if self._tau > 0.0 else 1.0
+            self._alpha_for[dt_s] = alpha
+        return alpha
+
+    def step(self, q_cmd: Sequence[float], dt_s: float, drives_on: bool) -> None:
+        """
+        Advance the servo by one cycle.
+
+        :param q_cmd: the KRC's total joint command, rad
+        :param dt_s: cycle time, s
+        :param drives_on: False holds the joints on the brakes
+        """
+        if not drives_on:
+            return
+        alpha = self._alpha(dt_s)
+        lower, upper = self._limits.lower, self._limits.upper
+        self.q = [min(max(q + alpha * (c - q), lo), hi)
+                  for q, c, lo, hi in zip(self.q, q_cmd, lower, upper)]
+
+    def data(self, q_cmd: Sequence[float], dt_s: float) -> ArmData:
+        """
+        Compute the measured data of the current state.
+
+        The pose and the Jacobian are exact every cycle. The model terms (gravity, mass
+        matrix) are refreshed every ``MODEL_PERIOD_S`` while the arm moves and the
+        temperatures every ``THERMAL_PERIOD_S``, as a KRC's slower model loop would: this
+        keeps a moving cycle cheap.
+
+        :param q_cmd: the KRC's total joint command, rad (for the servo torque)
+        :param dt_s: cycle time, s
+        """
+        q = self.q
+        key = tuple(q)
+        self._clock_s += dt_s
+        if key != self._kin_q:
+            jac = kinematics.jacobian(key)[_JACOBIAN_ROWS, :]
+            self._kin = (frame_rows(kinematics.forward_kinematics(key)),
+                         tuple(jac.ravel().tolist()))
+            self._kin_q = key
+        if key != self._model_q and (self._model_q is None
+                                     or self._clock_s - self._model_s >= MODEL_PERIOD_S):
+            gravity, mass = dynamics(kinematics.joint_frames(key))
+            self._model = (tuple(gravity.tolist()), tuple(mass.ravel().tolist()))
+            self._model_q = key
+            self._model_s = self._clock_s
+        cart, jac_rows = self._kin
+        grav, mass_rows = self._model
+        k = SERVO_STIFFNESS_NM_PER_RAD
+        torque = tuple([min(max(g + k * (c - m), -t), t)
+                        for g, c, m, t in zip(grav, q_cmd, key, self._limits.torque)])
+        if self._clock_s - self._thermal_s >= THERMAL_PERIOD_S:
+            blend = min(1.0, (self._clock_s - self._thermal_s) / THERMAL_TIME_CONSTANT_S)
+            self._thermal_s = self._clock_s
+            self.temperature = tuple([
+                temp + blend * (AMBIENT_TEMPERATURE_C + TEMPERATURE_RISE_K * (tq / t) ** 2
+                                - temp)
+                for temp, tq, t in zip(self.temperature, torque, self._limits.torque)])
+        return ArmData(key, cart, torque, grav, jac_rows, mass_rows, self.temperature)

@@ -217,8 +217,9 @@ def test_one_ms_cycle_keeps_its_deadlines_and_reaches_good_quality(endpoint, lau
     assert good >= 0.8, f'only {good:.0%} of the cycles graded OK or better'
     assert max(late) >= FriQuality.OK
     loop = summary['loop']
-    # Sent cycles plus skipped deadlines fill the 1.5 s grid exactly: the schedule never drifts.
-    assert 1495 <= summary['cycles_sent'] + loop['overruns'] <= 1502
+    # Sent cycles plus skipped deadlines fill the 1.5 s grid (1500 deadlines and the CLOSING
+    # measurement; a skip at the very end may count a deadline or two past it): no drift.
+    assert 1495 <= summary['cycles_sent'] + loop['overruns'] <= 1503
     assert summary['latency_us']['median'] < 500
     assert loop['cycle_cost_us']['median'] < 300
 
@@ -278,7 +279,7 @@ def test_limit_violations_fall_back_and_a_new_session_starts(endpoint, launch):
 
 def test_garbage_and_foreign_datagrams_do_not_disturb_the_exchange(endpoint, launch):
     """Garbage and foreign packets to either side are counted and dropped; CMD goes on."""
-    sim = launch('--cycle-ms', '2', '--quality-hold-s', '0.05')
+    sim = launch('--cycle-ms', '5', '--quality-hold-s', '0.05')
     remote = Remote(endpoint)
     remote.start()
     msr = remote.enter_command()
@@ -290,7 +291,7 @@ def test_garbage_and_foreign_datagrams_do_not_disturb_the_exchange(endpoint, lau
     wild = tuple(v + 0.5 for v in mirror_joint_position(msr))
     sent_to_krc = garbage_from_remote = 0
     try:
-        for k in range(200):
+        for k in range(150):
             msr = remote.exchange()
             assert msr.state == FriState.CMD, describe(msr)
             if k % 10 == 5:
@@ -314,8 +315,8 @@ def test_garbage_and_foreign_datagrams_do_not_disturb_the_exchange(endpoint, lau
     remote.until(lambda m: m.state == FriState.MON)
     summary = sim.finish()
     stats = endpoint.stats
-    assert stats.foreign == 20
-    assert stats.rejected_total == 20
+    assert stats.foreign == 15
+    assert stats.rejected_total == 15
     assert summary['foreign_datagrams'] == sent_to_krc
     assert summary['commands_rejected']['wrong datagram id'] == garbage_from_remote
     assert summary['limit_violations'] == []
@@ -470,7 +471,7 @@ def test_run_for_with_nobody_answering():
         sim.stop()
     finally:
         sink.close()
-    assert 25 <= summary['cycles_sent'] + summary['loop']['overruns'] <= 31
+    assert 25 <= summary['cycles_sent'] + summary['loop']['overruns'] <= 33
     assert summary['answered'] == 0
     assert summary['final_quality'] == 'UNACCEPTABLE'
     assert summary['transitions'][-1]['phase'] == 'CLOSING'

@@ -49,8 +49,6 @@ MODEL_PERIOD_S = 0.01
 #: Refresh period of the temperatures, s.
 THERMAL_PERIOD_S = 0.1
 
-# Wire order of the Jacobian rows: X, Y, Z, RZ, RY, RX from kinematics' x, y, z, wx, wy, wz.
-_JACOBIAN_ROWS = (0, 1, 2, 5, 4, 3)
 _LINK_JOINT_MASK = np.triu(np.ones((N_JOINTS, N_JOINTS)))  # joint i moves link j if j >= i
 _MASSES = np.array(LINK_MASSES_KG)
 _ROTOR = np.diag(ROTOR_INERTIA_KGM2)
@@ -182,9 +180,9 @@ class ArmModel:
         key = tuple(q)
         self._clock_s += dt_s
         if key != self._kin_q:
-            jac = kinematics.jacobian(key)[_JACOBIAN_ROWS, :]
-            self._kin = (frame_rows(kinematics.forward_kinematics(key)),
-                         tuple(jac.ravel().tolist()))
+            rows = kinematics.jacobian(key).tolist()
+            jac = rows[0] + rows[1] + rows[2] + rows[5] + rows[4] + rows[3]  # wire row order
+            self._kin = (frame_rows(kinematics.forward_kinematics(key)), tuple(jac))
             self._kin_q = key
         if key != self._model_q and (self._model_q is None
                                      or self._clock_s - self._model_s >= MODEL_PERIOD_S):

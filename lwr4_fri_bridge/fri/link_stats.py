@@ -11,7 +11,8 @@ no formulas):
 * ``answerRate`` / ``missRate``: answered / missed fraction of the cycles in the window;
 * ``latency``: mean time from sending a measurement to receiving its answer (answered
   cycles in the window), seconds;
-* ``jitter``: mean absolute deviation of those latencies from their mean, seconds;
+* ``jitter``: mean absolute deviation of those latencies from their mean, seconds
+  (refreshed every ``JITTER_EVERY`` cycles once the window is full);
 * ``missCounter``: the absolute number of missed cycles since the interface opened (the
   header's "absolute number of missing answers"), not just the window's.
 
@@ -50,6 +51,8 @@ import numpy as np
 
 #: Cycles in the statistics window (the header's "last 100 packets").
 WINDOW = 100
+#: Once the window is full, the jitter is recomputed every this many cycles.
+JITTER_EVERY = 10
 
 
 @dataclass(frozen=True)
@@ -194,7 +197,10 @@ class LinkStats:
             # Recompute the running sum now and then so rounding errors cannot pile up.
             self._latency_sum = math.fsum(self._latency)
             self._since_resum = 0
-        self._jitter_s = self._compute_jitter()
+        if self._samples < self._window or self._since_resum % JITTER_EVERY == 0:
+            # One vectorised pass over the window; a full window changes little in a few
+            # cycles, so it is refreshed every JITTER_EVERY cycles to keep a cycle cheap.
+            self._jitter_s = self._compute_jitter()
         raw = grade_quality(self.answer_rate, self.latency_s, self._jitter_s, self._cycle_s,
                             self._samples, self._thresholds)
         self._regrade(raw)

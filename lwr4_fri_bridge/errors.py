@@ -57,7 +57,7 @@ class UnreachableError(KinematicsError):
 
 
 class JointLimitError(KinematicsError):
-    """Every solution breaks a joint limit; ``joint`` and ``excess_rad`` say which and by how much."""
+    """Every solution breaks a joint limit; ``joint`` and ``excess_rad`` say which and how far."""
 
     def __init__(self, message: str, joint: int = -1, excess_rad: float = 0.0) -> None:
         """Keep the offending joint index (FRI order) and the excess in radians."""

@@ -93,20 +93,23 @@ def test_krc_counter_wrap_is_in_order(endpoint, krc):
     assert endpoint.stats.lost == 0
 
 
-def test_answers_go_to_the_measurement_source(endpoint):
+def test_answers_go_to_the_measurement_source():
     """Each answer goes back to the address and port the measurement came from."""
+    endpoint = FriEndpoint('127.0.0.1', 0, peer_timeout_s=0.05)
     a, b = FakeKrc(endpoint), FakeKrc(endpoint)
     try:
         a.send(1)
         assert endpoint.recv(TIMEOUT_S) is not None
         endpoint.answer((0.0,) * 7)
         assert a.answer().refl_seq_count == 1
+        time.sleep(0.1)
         b.send(2)
         assert endpoint.recv(TIMEOUT_S) is not None
         endpoint.answer((0.0,) * 7)
         assert b.answer().refl_seq_count == 2
         assert endpoint.peer == b.sock.getsockname()
     finally:
+        endpoint.close()
         a.close()
         b.close()
 
@@ -213,3 +216,43 @@ def test_sequence_tracker_resynchronises_after_a_restart():
     events = [tracker.classify(s)[0] for s in range(1, 9)]
     assert events[:7] == [SeqEvent.STALE] * 7 and events[7] is SeqEvent.RESYNC
     assert tracker.classify(9) == (SeqEvent.IN_ORDER, 0)
+
+
+def test_a_second_source_cannot_take_over_a_live_krc(endpoint, krc):
+    """While the KRC talks, a measurement from another port is foreign and changes nothing."""
+    _exchange(endpoint, krc, 10)
+    intruder = FakeKrc(endpoint)
+    try:
+        intruder.send(1000)
+        cmd = _exchange(endpoint, krc, 11)
+        assert cmd.refl_seq_count == 11 and endpoint.last_event is SeqEvent.IN_ORDER
+        assert endpoint.stats.foreign == 1 and endpoint.stats.stale == 0
+        assert endpoint.peer == krc.sock.getsockname()
+    finally:
+        intruder.close()
+
+
+def test_a_new_source_takes_over_after_the_peer_timeout():
+    """A KRC that restarts from a new port is followed once the old one has been silent."""
+    ep = FriEndpoint('127.0.0.1', 0, peer_timeout_s=0.05)
+    old, new = FakeKrc(ep), FakeKrc(ep)
+    try:
+        _exchange(ep, old, 500)
+        time.sleep(0.1)
+        cmd = _exchange(ep, new, 3)
+        assert cmd.refl_seq_count == 3 and ep.last_event is SeqEvent.FIRST
+        assert ep.peer == new.sock.getsockname()
+    finally:
+        ep.close()
+        old.close()
+        new.close()
+
+
+def test_answer_refuses_bad_joint_vectors(endpoint, krc):
+    """Six values or a NaN raise ValueError and nothing is sent."""
+    krc.send(1)
+    endpoint.recv(TIMEOUT_S)
+    for bad in ((0.0,) * 6, (0.0,) * 6 + (float('nan'),), (float('inf'),) * 7):
+        with pytest.raises(ValueError, match='7 finite values'):
+            endpoint.answer(bad)
+    assert endpoint.stats.sent == 0

@@ -12,7 +12,10 @@ equal to the answered measurement's ``sendSeqCount``; ``packetSize`` 376; ``data
 Receiving never raises for bad input: datagrams of the wrong size or id, garbage,
 datagrams from a source other than the configured KRC address, and duplicated or stale
 (out-of-order) measurements are dropped and counted in :class:`EndpointStats`. Gaps in
-the KRC's counter are counted as lost measurements. Socket failures raise
+the KRC's counter are counted as lost measurements (a reordered one is counted when it is
+skipped and again as stale when it arrives late). Once a KRC is talking, datagrams from any
+other source address or port are foreign too, until that KRC has been silent for
+``peer_timeout_s`` (a restarted KRC may come back from a new port). Socket failures raise
 :class:`~lwr4_fri_bridge.errors.EndpointError`.
 
 The answer path writes only the header, the joint command and the KRL user data into one
@@ -134,14 +137,19 @@ class FriEndpoint:
     :param port: local UDP port (49938 by default; 0 picks a free one)
     :param krc_address: if given, accept measurements only from this IP address
         (everything else is dropped and counted as foreign)
+    :param peer_timeout_s: after this long without a measurement from the current KRC
+        source, another source may take over, s
     :raises EndpointError: the socket cannot be created or bound
     """
 
     def __init__(self, bind_address: str = '0.0.0.0', port: int = DEFAULT_PORT, *,
-                 krc_address: str | None = None) -> None:
+                 krc_address: str | None = None, peer_timeout_s: float = 0.5) -> None:
         """Bind the socket and prepare the reusable command buffer."""
         if not 0 <= port <= 65535:
             raise ValueError(f'port {port} is outside 0..65535')
+        if not 0.0 < peer_timeout_s <= 60.0:
+            raise ValueError(f'peer_timeout_s {peer_timeout_s} is outside (0, 60] s')
+        self._peer_timeout_ns = int(peer_timeout_s * 1e9)
         self._krc_ip = _resolve_ip(krc_address) if krc_address else None
         try:
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -258,11 +266,19 @@ class FriEndpoint:
         if self._krc_ip is not None and source[0] != self._krc_ip:
             stats.foreign += 1
             return None
+        now_ns = time.perf_counter_ns()
+        new_peer = source != self._peer
+        if new_peer and self._peer is not None and \
+                now_ns - self.last_receive_ns < self._peer_timeout_ns:
+            stats.foreign += 1
+            return None
         try:
             msr = protocol.decode_measurement(self._rx_view[:n])
         except ProtocolError as err:
             stats.rejected[err.reason] += 1
             return None
+        if new_peer:
+            self._tracker.reset()
         event, lost = self._tracker.classify(msr.send_seq_count)
         if event is SeqEvent.DUPLICATE:
             stats.duplicates += 1
@@ -274,7 +290,7 @@ class FriEndpoint:
             stats.resyncs += 1
         stats.lost += lost
         stats.accepted += 1
-        self.last_receive_ns = time.perf_counter_ns()
+        self.last_receive_ns = now_ns
         self.last_event = event
         self._peer = source
         self._last_msr = msr
@@ -285,8 +301,13 @@ class FriEndpoint:
         Answer the last accepted measurement with a joint position command.
 
         :param jnt_pos: seven joint angles, rad, FRI order
+        :raises ValueError: not seven finite values (nothing is sent)
         :raises EndpointError: no measurement was received yet, or sending failed
         """
+        total = sum(jnt_pos)
+        if len(jnt_pos) != protocol.N_JNT or total - total != 0.0:
+            raise ValueError(f'a joint command needs {protocol.N_JNT} finite values, '
+                             f'got {tuple(jnt_pos)!r}')
         msr = self._last_msr
         if msr is None or self._peer is None:
             raise EndpointError('no measurement received yet: nothing to answer')

@@ -185,7 +185,8 @@ class MeasurementPacket(NamedTuple):
     One decoded ``tFriMsrData`` (KRC -> remote), field for field.
 
     An immutable NamedTuple (cheap to build every cycle). Attribute names are the spec's
-    in snake_case; arrays are tuples of Python floats (float32 values widened). Joint arrays are in FRI order A1, A2, E1, A3, A4, A5, A6.
+    in snake_case; arrays are tuples of Python floats (float32 values widened). Joint
+    arrays are in FRI order A1, A2, E1, A3, A4, A5, A6.
     """
 
     send_seq_count: int = 0

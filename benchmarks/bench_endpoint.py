@@ -93,7 +93,7 @@ def _segment(mode: str, seconds: float, cycle_ms: int) -> dict:
 def _row(mode: str, s: dict) -> str:
     lat = s['latency_us']
     return (f'{mode:9s} {lat["median"]:9.1f} {lat["p99"]:9.1f} {lat["p999"]:9.1f} '
-            f'{lat["max"]:9.1f} {s["missed"]:7d} {s["cycles"]:8d} {s["cpu_percent"]:6.1f}')
+            f'{lat["max"]:9.1f} {s["missed"]:7d} {s["cycles_sent"]:8d} {s["cpu_percent"]:6.1f}')
 
 
 def main() -> None:

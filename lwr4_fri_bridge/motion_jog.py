@@ -230,6 +230,7 @@ class CartesianJog:
         self._stopping = False
         self.speed_scale = 1.0
         self._scale_wait = 0
+        self._x_aj = self._override  # override of the ramp's acceleration and jerk limits
         self._reach: tuple[float, ...] = ()
         self._update_reach()
         #: Why the jog halted ('' while it may move).
@@ -302,6 +303,10 @@ class CartesianJog:
         x = check_override(override)
         if x == self._override:
             return
+        # As for the joint motions: the twist drops at once, the ramp limits only once the
+        # twist's acceleration fits them (a ramp with the new, small jerk would overshoot).
+        if x > self._override:
+            self._x_aj = x
         self._override = x
         self._update_reach()
         if not self._stopping and not self.blocked:
@@ -326,6 +331,10 @@ class CartesianJog:
         q = self._q
         if not guard.holding:
             cart = self._cart
+            if self._x_aj != self._override and cart.elapsed_done:
+                self._x_aj = self._override  # the ramp is over: the new limits fit now
+                if not self._stopping and not self.blocked:
+                    self._plan_cart()
             prev = self._cart_prev
             cart.sample()
             now = cart.q
@@ -381,12 +390,12 @@ class CartesianJog:
 
     def _plan_cart(self) -> None:
         """Plan the twist ramp (velocity interface) to the command, or to zero."""
-        lim, x = self.limits, self._override
+        lim, x = self.limits, self._x_aj
         if self._stopping or self.blocked:
             target = [0.0] * 6
             x = 1.0
         else:
-            k = self.speed_scale * x
+            k = self.speed_scale * self._override
             target = [c * k for c in self._twist]
         la, lj = lim.linear_acceleration * x * x, lim.linear_jerk * x * x * x
         aa, aj = lim.angular_acceleration * x * x, lim.angular_jerk * x * x * x

@@ -323,7 +323,8 @@ class JointMotionBase:
         if lower and not self._planner.at_rest:
             # The velocity limit drops at once; braking to it with the new (smaller)
             # acceleration and jerk limits could take seconds and overshoot far, so the
-            # old ones stay until a plan with the new ones fits (tried every 10 cycles).
+            # old ones stay until the state is within the new ones and a plan with them
+            # fits (tried every 10 cycles).
             self._tighten_in = _TIGHTEN_EVERY
         else:
             self._acc, self._jerk = self._scaled.acceleration, self._scaled.jerk
@@ -337,9 +338,16 @@ class JointMotionBase:
         """Let a subclass react to new limits before the re-plan. Overridden."""
 
     def _try_tighten(self) -> None:
-        """Try the override's own acceleration and jerk limits; keep them if a plan fits."""
+        """Take the override's own acceleration and jerk limits once the state fits them."""
+        s, p = self._scaled, self._planner
+        self._tighten_in = _TIGHTEN_EVERY
+        for i in range(N_JOINTS):
+            # Still faster or accelerating harder than the new limits allow: braking with
+            # the new, smaller jerk would take long and overshoot far; wait.
+            if abs(p.v[i]) > s.velocity[i] or abs(p.a[i]) > s.acceleration[i]:
+                return
         old = self._acc, self._jerk
-        self._acc, self._jerk = self._scaled.acceleration, self._scaled.jerk
+        self._acc, self._jerk = s.acceleration, s.jerk
         self._tighten_in = 0
         if self._stopping or self.state is MotionState.FINISHED:
             return
@@ -357,9 +365,10 @@ class JointMotionBase:
         Stop time-optimally, jerk-limited, from the current state (velocity interface to 0).
 
         Stops use the 100 % acceleration and jerk limits whatever the override (a stop is
-        a safety function; at 1 % override a scaled stop would take 100 times longer). The
-        joints stay phase-synchronised (on the joint-space path) when that fits within the
-        joint range, else each joint stops on its own as fast as it can.
+        a safety function; at 1 % override a scaled stop would take 100 times longer). A
+        motion along a joint-space line (velocity and acceleration collinear, e.g. any
+        point-to-point move) stops on that line; otherwise the joints are phase- (or time-)
+        synchronised if that fits within the joint range, else each stops as fast as it can.
         """
         self._stopping = True
         self._pending = False
@@ -445,21 +454,17 @@ class JointMotionBase:
 
     def step(self) -> Setpoint:
         """Advance one cycle and return the setpoint to command."""
-        if self._line is not None:
-            sp = self._sample_line()
-            self._update_state()
-            return sp
-        if self._tighten_in and not self._pending:
+        if self._tighten_in and not self._pending and self._line is None:
             self._tighten_in -= 1
             if not self._tighten_in:
                 self._try_tighten()
         if self._pending:
             try:
-                self._replan()
+                self._replan()  # an adopted plan ends a line stop (on_adopt)
             except MotionError as err:  # never raise in the cycle: record and stop
                 self.error = str(err)
                 self.stop()
-        sp = self._planner.sample()
+        sp = self._sample_line() if self._line is not None else self._planner.sample()
         self._update_state()
         return sp
 
@@ -679,14 +684,25 @@ class JointStream(JointMotionBase):
 
     def step(self) -> Setpoint:
         """Advance one cycle and return the setpoint."""
-        if self._tracking and self._cycle >= self._k0 + self._n and (self._n or self._queue):
-            self._advance()  # a corner of the reference: re-plan the error from here
-            self._replan()
+        if self._tighten_in and not self._pending and self._line is None:
+            self._tighten_in -= 1
+            if not self._tighten_in:
+                self._try_tighten()
+        try:
+            if self._tracking and self._cycle >= self._k0 + self._n and (
+                    self._n or self._queue):
+                self._advance()  # a corner of the reference: re-plan the error from here
+                self._replan()
+            elif not self._tracking and self._pending:
+                self._replan()
+        except MotionError as err:  # never raise in the cycle: record and stop
+            self.error = str(err)
+            self.stop()
         if self._tracking:
             sp = self._sample_tracking()
+        elif self._line is not None:
+            sp = self._sample_line()
         else:
-            if self._pending:
-                self._replan()
             sp = self._planner.sample()
         self._cycle += 1
         self._update_state()
@@ -854,7 +870,11 @@ class StopMotion(JointMotionBase):
 
     @property
     def final_position(self) -> tuple[float, ...]:
-        """Where the stop ends, rad."""
+        """Return where the stop ends, rad."""
+        if self._line is not None:
+            q0, u, line = self._line
+            s = line._traj.at_time(line._duration)[0][0]  # noqa: SLF001 (same module)
+            return tuple(q0[i] + s * u[i] for i in range(N_JOINTS))
         p = self._planner
         q, _, _ = p._traj.at_time(p._duration) if p._active else (p.q, None, None)
         return tuple(q)

@@ -404,8 +404,12 @@ class LinearMotion:
             return self.setpoint
         if self._tighten_in and not self._pending and not self._stopping:
             self._tighten_in -= 1
-            if not self._tighten_in:
-                old, self._x_aj = self._x_aj, self._override
+            x = self._override
+            if not self._tighten_in and (abs(self._path.v[0]) > self._v_s * x
+                                         or abs(self._path.a[0]) > self._a_s * x * x):
+                self._tighten_in = _TIGHTEN_EVERY  # not yet within the new limits: wait
+            elif not self._tighten_in:
+                old, self._x_aj = self._x_aj, x
                 if self._plan() is not PlanStatus.OK:
                     self._x_aj, self._pending = old, False  # keep the running timing
                     self._tighten_in = _TIGHTEN_EVERY

@@ -225,12 +225,49 @@ def run_chain(first, steps, make_next, limits=LIMITS):
     return motion, stream
 
 
-def test_stop_motion_from_a_moving_state():
+@pytest.mark.parametrize('goal', [GOAL, [0.3, 0.6, 0.2, -1.3, 0.3, 0.9, 0.1]])
+def test_stop_motion_from_a_moving_state(goal):
     """Stop from a moving state (StopMotion): within limits, ends at final_position."""
-    stop, stream = run_chain(JointMotion(LIMITS, DT, Q0, GOAL), 500,
-                             lambda m: StopMotion(LIMITS, DT, m.setpoint))
-    np.testing.assert_allclose(stream[-1], stop.final_position, atol=1e-12)
+    predicted = []
+
+    def make_stop(m):
+        stop = StopMotion(LIMITS, DT, m.setpoint)
+        predicted.append(stop.final_position)
+        return stop
+    stop, stream = run_chain(JointMotion(LIMITS, DT, Q0, goal), 150, make_stop)
+    np.testing.assert_allclose(stream[-1], predicted[0], atol=1e-12)
+    assert np.abs(stream[-1] - stream[151]).max() > 0.01  # it did travel while stopping
     assert stop.done
+
+
+def test_stop_motion_from_independent_joints():
+    """A stop from a jog (joints not on one line): within limits, at final_position."""
+    jog = JointJog(LIMITS, DT, Q0)
+    jog.command([0.5, -1.0, 0.2, 0.0, 1.5, 0.0, -0.3])
+    predicted = []
+
+    def make_stop(m):
+        stop = StopMotion(LIMITS, DT, m.setpoint)
+        predicted.append(stop.final_position)
+        return stop
+    stop, stream = run_chain(jog, 60, make_stop)  # still accelerating, unequally
+    np.testing.assert_allclose(stream[-1], predicted[0], atol=1e-12)
+    assert stop.done
+
+
+@pytest.mark.parametrize('dt', [0.004, 0.1])
+def test_lin_and_stream_at_other_cycle_times(dt):
+    """LIN and a 100 Hz stream at 4 ms and 100 ms cycles: on the line / within limits."""
+    lin = LinearMotion(LIMITS, dt, Q0, lin_goal())
+    assert_on_segment(lin, run(lin, int(30 / dt)))
+    stream = JointStream(LIMITS, dt, Q0)
+    every = max(1, round(0.01 / dt))
+
+    def hook(k, m):
+        if k % every == 0 and k * dt < 4.0:
+            m.set_target([stream_signal(k * dt, i) for i in range(N_JOINTS)])
+    run(stream, int(6 / dt), hook)
+    assert stream.done
 
 
 def test_joint_step_jog():
@@ -291,15 +328,21 @@ def test_stream_with_a_jump_and_beyond_the_range():
 
 
 def test_stream_override_change():
-    """An override change while streaming stays within the (new) limits."""
+    """Override 100 -> 30 % while streaming: within limits, then within the new speed."""
     motion = JointStream(LIMITS, DT, Q0)
+    last = []
 
     def hook(k, m):
         if k % 10 == 0 and k < 3000:
-            m.set_target([stream_signal(k * DT, i, amp=0.3, freq=0.5) for i in range(7)])
+            last[:] = [stream_signal(k * DT, i, amp=0.3, freq=0.5) for i in range(7)]
+            m.set_target(last)
         if k == 1500:
             m.set_override(0.3)
-    run(motion, 6000, hook)
+    stream = run(motion, 8000, hook)
+    slow = 0.3 * np.array(LIMITS.velocity)
+    assert np.all(np.abs(velocity(stream)[2500:]) <= slow * (1 + 1e-6))
+    np.testing.assert_allclose(stream[-1], last, atol=1e-9)
+    assert motion.done
 
 
 # -- jogs --------------------------------------------------------------------------------
@@ -366,6 +409,24 @@ def test_cartesian_jog_moves_the_tcp_and_stops_on_release(frame, twist):
     assert cos > 0.99 if frame == 'base' else cos > 0.9
     assert np.linalg.norm(moved) == pytest.approx(np.linalg.norm(lin) * 0.7, rel=0.2)
     assert elbow_angle(stream[-1]) == pytest.approx(elbow_angle(Q0), abs=1e-9)
+
+
+def test_cartesian_jog_override_and_stop():
+    """Override 100 -> 20 -> 100 % while jogging, then stop(): within limits, at rest."""
+    motion = CartesianJog(LIMITS, DT, Q0, frame='tool')
+
+    def hook(k, m):
+        if k < 1400 and k % 20 == 0:
+            m.command([0.05, 0.0, 0.05, 0.0, 0.2, 0.0])
+        if k == 100:
+            m.set_override(0.2)
+        if k == 900:
+            m.set_override(1.0)
+        if k == 1400:
+            m.stop()
+    stream = run(motion, 4000, hook)
+    assert motion.done and not motion.blocked
+    np.testing.assert_array_equal(stream[-1], stream[-2])
 
 
 def test_cartesian_jog_into_the_reach_limit_halts_within_limits():

@@ -170,7 +170,10 @@ class CommandGuard:
 
     Not thread-safe: the control loop thread owns it. Call :meth:`reset` with the position
     the robot is commanded at (at rest) on entering command mode and on every state change;
-    :meth:`check` raises RuntimeError before the first reset.
+    :meth:`check` raises RuntimeError before the first reset. Check the float64 command and
+    round to float32 for the wire afterwards: the rounding alone moves third differences by
+    hundreds of rad/s^3 at 1 ms (see :func:`quantisation_tolerance`), far above the jerk
+    limits, so a guard fed float32 values would trip on noise.
 
     :param limits: the limits to enforce (velocity, acceleration, jerk and the guard margin)
     :param dt: cycle time, s (1 ms .. 100 ms)

@@ -4,7 +4,8 @@
 Motion generation for the 1 kHz control loop: every commanded stream stays within the limits.
 
 Import every motion name from here (the implementation lives in ``motion_common``,
-``motion_joint``, ``motion_linear``, ``motion_jog`` and ``motion_pose``). No ROS, no sockets:
+``motion_planner``, ``motion_joint``, ``motion_stream``, ``motion_linear``, ``motion_jog`` and
+``motion_pose``). No ROS, no sockets:
 each motion is an object the control loop steps once per FRI cycle.
 
 **Limits.** :class:`MotionLimits` holds per-joint velocity, acceleration and jerk limits, the
@@ -94,8 +95,9 @@ from .guard import CommandGuard, GuardResult, GuardRule, quantisation_tolerance
 from .guard import stream_violations
 from .motion_common import MotionLimits, MotionState, Setpoint
 from .motion_jog import CartesianJog, JointJog
-from .motion_joint import joint_step, JointMotion, JointStream, StopMotion
+from .motion_joint import joint_step, JointMotion, StopMotion
 from .motion_linear import cartesian_step, LinearMotion
+from .motion_stream import JointStream
 
 #: Every motion class (for isinstance checks in the control loop).
 MOTION_TYPES = (JointMotion, JointStream, StopMotion, JointJog, CartesianJog, LinearMotion)

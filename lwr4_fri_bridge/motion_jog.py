@@ -20,7 +20,8 @@ from .guard import CommandGuard, GuardRule
 from .kinematics import elbow_angle, forward_kinematics, inverse_kinematics
 from .motion_common import check_dt, check_override, joint_vector, MotionLimits, MotionState
 from .motion_common import Setpoint, speed_for_distance, stop_distance
-from .motion_joint import _Planner, JointMotionBase, PlanStatus
+from .motion_joint import JointMotionBase
+from .motion_planner import Planner, PlanStatus
 from .motion_pose import compose_rotvec, pose_rows, rows_matrix, soft_joint_limits
 from .types import FloatArray, N_JOINTS
 
@@ -223,8 +224,8 @@ class CartesianJog:
         self._v = [0.0] * N_JOINTS
         self._a = [0.0] * N_JOINTS
         zeros6 = [0.0] * 6
-        self._cart = _Planner(6, self.dt, zeros6, zeros6, zeros6, [-math.inf] * 6,
-                              [math.inf] * 6)
+        self._cart = Planner(6, self.dt, zeros6, zeros6, zeros6, [-math.inf] * 6,
+                             [math.inf] * 6)
         self._cart_prev = zeros6
         self._twist = zeros6           # the command after clamping (before speed_scale)
         self._stopping = False
@@ -384,8 +385,8 @@ class CartesianJog:
 
     def _reset_cart(self) -> None:
         zeros6 = [0.0] * 6
-        self._cart = _Planner(6, self.dt, zeros6, zeros6, zeros6, [-math.inf] * 6,
-                              [math.inf] * 6)
+        self._cart = Planner(6, self.dt, zeros6, zeros6, zeros6, [-math.inf] * 6,
+                             [math.inf] * 6)
         self._cart_prev = zeros6
 
     def _plan_cart(self) -> None:

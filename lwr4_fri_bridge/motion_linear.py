@@ -37,7 +37,8 @@ from .errors import JointLimitError, KinematicsError, MotionError, UnreachableEr
 from .kinematics import elbow_angle, forward_kinematics, inverse_kinematics, solution_family
 from .motion_common import check_dt, check_override, check_within, joint_vector, MotionLimits
 from .motion_common import MotionState, Setpoint
-from .motion_joint import _Planner, PlanStatus
+from .motion_joint import TIGHTEN_EVERY
+from .motion_planner import Planner, PlanStatus
 from .motion_pose import axis_angle_matrix, make_rows, mat_mul, mat_vec, matrix_rotvec
 from .motion_pose import pose_rows, rotation, rotvec_matrix, rows_from_matrix, rows_matrix
 from .motion_pose import soft_joint_limits, translation, transpose
@@ -54,8 +55,6 @@ MIN_SAMPLES = 100
 MAX_SAMPLES = 5000
 #: Largest joint change between neighbouring samples before the path counts as singular.
 MAX_SAMPLE_JUMP_RAD = math.radians(10.0)
-#: Cycles between tries of the new acceleration and jerk limits after an override decrease.
-_TIGHTEN_EVERY = 10
 #: A LIN must start at rest: largest start speed and acceleration accepted.
 REST_TOL = 1e-9
 
@@ -148,7 +147,7 @@ class LinearMotion:
         self.error = ''
         self.slowdown = 1.0
         self.slowdown_reason = ''
-        self._path = _Planner(1, self.dt, [0.0], [0.0], [0.0], [0.0], [PATH_SCALE])
+        self._path = Planner(1, self.dt, [0.0], [0.0], [0.0], [0.0], [PATH_SCALE])
         # A per-cycle IK result farther than this from the last command is a branch jump.
         self._max_step = 2.0 * max(limits.velocity) * self.dt + 1e-9
         self._stopping = False
@@ -164,6 +163,31 @@ class LinearMotion:
         self._plan()
         if self._pending:
             raise MotionError(f'LIN cannot be timed: {self._path.error}')
+
+    # -- transfer to the loop process ------------------------------------------------
+
+    def __getstate__(self) -> dict:
+        """
+        Pickle a planned, not yet started LIN without its Ruckig planner.
+
+        The validation (the expensive part) is kept; the path planner is rebuilt on the
+        other side, so a LIN planned in one process can run in the control loop's.
+
+        :raises MotionError: the LIN has already started
+        """
+        if self._s != 0.0 or self.state is not MotionState.MOVING or self._stopping:
+            if not self._trivial:
+                raise MotionError('only a LIN that has not started can be handed over')
+        state = dict(self.__dict__)
+        state['_path'] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled LIN and plan its path timing again (cheap)."""
+        self.__dict__.update(state)
+        self._path = Planner(1, self.dt, [0.0], [0.0], [0.0], [0.0], [PATH_SCALE])
+        if not self._trivial:
+            self._plan()
 
     # -- geometry -----------------------------------------------------------------------
 
@@ -327,7 +351,7 @@ class LinearMotion:
         if self._trivial:
             return 0.0
         x = self._override
-        probe = _Planner(1, self.dt, [0.0], [0.0], [0.0], [0.0], [PATH_SCALE])
+        probe = Planner(1, self.dt, [0.0], [0.0], [0.0], [0.0], [PATH_SCALE])
         probe.plan(ControlInterface.Position, Synchronization.No, [self._v_s * x],
                    [self._a_s * x * x], [self._j_s * x * x * x], target_q=[PATH_SCALE],
                    adopt=False)
@@ -372,7 +396,7 @@ class LinearMotion:
         # The speed limit drops at once; the acceleration and jerk limits only once a plan
         # with them fits (braking to the new speed with them could overshoot the goal).
         if x < self._override and self.state is MotionState.MOVING:
-            self._tighten_in = _TIGHTEN_EVERY
+            self._tighten_in = TIGHTEN_EVERY
         else:
             self._x_aj, self._tighten_in = x, 0
         self._override = x
@@ -407,12 +431,12 @@ class LinearMotion:
             x = self._override
             if not self._tighten_in and (abs(self._path.v[0]) > self._v_s * x
                                          or abs(self._path.a[0]) > self._a_s * x * x):
-                self._tighten_in = _TIGHTEN_EVERY  # not yet within the new limits: wait
+                self._tighten_in = TIGHTEN_EVERY  # not yet within the new limits: wait
             elif not self._tighten_in:
                 old, self._x_aj = self._x_aj, x
                 if self._plan() is not PlanStatus.OK:
                     self._x_aj, self._pending = old, False  # keep the running timing
-                    self._tighten_in = _TIGHTEN_EVERY
+                    self._tighten_in = TIGHTEN_EVERY
         if self._pending and not self._stopping:
             self._plan()
         path = self._path

@@ -33,7 +33,7 @@ from typing import Callable
 from lwr4_fri_bridge.kinematics import (DH_ALPHA, DH_D, elbow_angle, forward_kinematics,
                                         inverse_kinematics, inverse_kinematics_batch,
                                         solution_family)
-from lwr4_fri_bridge.types import LWR4_LIMITS
+from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 import numpy as np
 
 SEED_Q = np.array([0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0])

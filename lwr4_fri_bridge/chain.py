@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from .types import FloatArray, N_JOINTS
+from .robot_types import FloatArray, N_JOINTS
 
 #: Link offsets d_i of the DH table, metres.
 DH_D = (0.310, 0.0, 0.400, 0.0, 0.390, 0.0, 0.078)

@@ -44,7 +44,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .motion_common import check_dt, MotionLimits, stop_extent
-from .types import FloatArray, JOINT_NAMES_FRI, N_JOINTS
+from .robot_types import FloatArray, JOINT_NAMES_FRI, N_JOINTS
 
 #: Relative tolerance on every limit check of the guard (float64 rounding of Ruckig output).
 REL_TOL = 1e-6

@@ -23,7 +23,7 @@ from .ik_solve import solve
 from .ik_srs import BLEND_FAR_M, BLEND_NEAR_M, check_redundancy_args, check_weights, Family
 from .ik_vector import (branch_arrays, flip_shoulder, flip_wrist, geometry_arrays,
                         GeometryArrays, seed_arms, wrap)
-from .types import FloatArray, JointLimits, LWR4_LIMITS, N_JOINTS
+from .robot_types import FloatArray, JointLimits, LWR4_LIMITS, N_JOINTS
 
 _PI = np.pi
 

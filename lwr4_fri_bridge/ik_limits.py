@@ -21,7 +21,7 @@ import numpy as np
 from .chain import D_SE
 from .ik_srs import Family, Geometry, wrap_angle
 from .ik_vector import branch_arrays, flip_shoulder, flip_wrist, geometry_of, wrap
-from .types import FloatArray, JointLimits
+from .robot_types import FloatArray, JointLimits
 
 _PI = math.pi
 #: How far inside a feasible interval the nearest feasible elbow angle is taken, rad.

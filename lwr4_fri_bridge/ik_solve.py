@@ -37,7 +37,7 @@ from .ik_srs import (a3_limit_message, branch_angles, check_redundancy_args, che
                      describe_excess, e1_elbow_angles, FAMILIES, Family, Geometry, geometry,
                      limit_excess, no_e1_message, seed_elbow_angle, Solution, solve_branch,
                      target_rows, within, wrap_angle)
-from .types import FloatArray, JointLimits, LWR4_LIMITS
+from .robot_types import FloatArray, JointLimits, LWR4_LIMITS
 
 _INF = math.inf
 Pose = Sequence[Sequence[float]] | FloatArray

@@ -54,7 +54,7 @@ from typing import NamedTuple
 
 from .chain import D_BS, D_EW, D_SE, D_WF, joint_floats, Rows, tool_rows
 from .errors import KinematicsError, UnreachableError
-from .types import FloatArray, JOINT_NAMES_FRI, JointLimits, N_JOINTS
+from .robot_types import FloatArray, JOINT_NAMES_FRI, JointLimits, N_JOINTS
 
 #: Below this ``|sin|`` of A2 or A5 the shoulder or wrist counts as singular (seed rule).
 SINGULAR_EPS = 1e-10

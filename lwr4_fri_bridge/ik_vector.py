@@ -16,7 +16,7 @@ import numpy as np
 
 from .chain import D_BS, D_EW, D_SE, D_WF
 from .ik_srs import AXIS_EPS, Geometry, REACH_M, SINGULAR_EPS
-from .types import FloatArray
+from .robot_types import FloatArray
 
 _PI = np.pi
 

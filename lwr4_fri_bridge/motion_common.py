@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import JointLimitError
-from .types import FloatArray, JOINT_NAMES_FRI, JointLimits, LWR4_LIMITS, N_JOINTS
+from .robot_types import FloatArray, JOINT_NAMES_FRI, JointLimits, LWR4_LIMITS, N_JOINTS
 
 #: Shortest and longest FRI cycle the motions accept, s.
 DT_RANGE_S = (0.001, 0.1)

@@ -23,7 +23,7 @@ from .motion_common import Setpoint, speed_for_distance, stop_distance
 from .motion_joint import JointMotionBase
 from .motion_planner import Planner, PlanStatus
 from .motion_pose import compose_rotvec, pose_rows, rows_matrix, soft_joint_limits
-from .types import FloatArray, N_JOINTS
+from .robot_types import FloatArray, N_JOINTS
 
 _POSITION = ControlInterface.Position
 _VELOCITY = ControlInterface.Velocity

@@ -23,7 +23,7 @@ from .errors import MotionError
 from .motion_common import check_dt, check_override, check_within, joint_vector, MotionLimits
 from .motion_common import MotionState, Setpoint
 from .motion_planner import Planner, PlanStatus, trajectory_extent
-from .types import FloatArray, N_JOINTS
+from .robot_types import FloatArray, N_JOINTS
 
 #: Cycles between tries of the new acceleration and jerk limits after an override decrease.
 TIGHTEN_EVERY = 10

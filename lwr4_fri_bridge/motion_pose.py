@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from .motion_common import MotionLimits
-from .types import FloatArray, JointLimits
+from .robot_types import FloatArray, JointLimits
 
 Rows = tuple[float, ...]
 

@@ -17,7 +17,7 @@ from .errors import MotionError
 from .motion_common import joint_vector, MotionLimits, MotionState, Setpoint, stop_distance
 from .motion_joint import JointMotionBase
 from .motion_planner import Planner, PlanStatus
-from .types import FloatArray, N_JOINTS
+from .robot_types import FloatArray, N_JOINTS
 
 #: Most stream waypoints queued ahead of the reference (bounds the delay).
 _STREAM_QUEUE = 2

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .types import FloatArray
+from .robot_types import FloatArray
 
 #: Below this ``cos B`` the A, B, C conversion treats the rotation as gimbal-locked.
 GIMBAL_EPS = 1e-12

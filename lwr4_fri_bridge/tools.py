@@ -35,7 +35,7 @@ import yaml
 
 from .errors import ConfigError
 from .pose import matrix_from_xyzabc
-from .types import FloatArray
+from .robot_types import FloatArray
 
 #: Name of the bare flange (identity tool).
 FLANGE = 'flange'

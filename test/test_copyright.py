@@ -1,6 +1,6 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
-"""License check: every Python source carries the Apache-2.0 SPDX header (ament_copyright's job)."""
+"""License check (ament_copyright's job): every Python source has the Apache-2.0 header."""
 
 from pathlib import Path
 

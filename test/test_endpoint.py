@@ -44,7 +44,7 @@ class FakeKrc:
 
 @pytest.fixture
 def endpoint():
-    """An endpoint on an ephemeral loopback port."""
+    """Provide an endpoint on an ephemeral loopback port."""
     ep = FriEndpoint('127.0.0.1', 0)
     yield ep
     ep.close()
@@ -52,7 +52,7 @@ def endpoint():
 
 @pytest.fixture
 def krc(endpoint):
-    """A fake KRC aimed at the endpoint."""
+    """Provide a fake KRC aimed at the endpoint."""
     k = FakeKrc(endpoint)
     yield k
     k.close()

@@ -8,7 +8,7 @@ import random
 from lwr4_fri_bridge.guard import (brake_acceleration, CommandGuard, finite_differences,
                                    GuardRule, quantisation_tolerance, stream_violations)
 from lwr4_fri_bridge.motion_common import MotionLimits, stop_extent
-from lwr4_fri_bridge.types import N_JOINTS
+from lwr4_fri_bridge.robot_types import N_JOINTS
 import numpy as np
 import pytest
 from ruckig import InputParameter, Ruckig, Synchronization, Trajectory

@@ -12,7 +12,7 @@ from lwr4_fri_bridge.kinematics import (all_solutions, DEFAULT_WEIGHTS, DH_ALPHA
                                         inverse_kinematics_batch, jacobian, joint_frames,
                                         matrix_from_kuka, rotation_from_abc, solution_family,
                                         target_rows)
-from lwr4_fri_bridge.types import LWR4_LIMITS
+from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 import numpy as np
 import pytest
 

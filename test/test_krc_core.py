@@ -12,7 +12,7 @@ from lwr4_fri_bridge.fri.krc import (check_command, CommandStatus, KrcCore,
                                      POSITION_TOLERANCE_RAD, SPEED_TOLERANCE_RAD)
 from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket, mirror_joint_position
 from lwr4_fri_bridge.fri.sim_config import SimulatorConfig
-from lwr4_fri_bridge.types import FriControl, FriQuality, FriState, LWR4_LIMITS
+from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState, LWR4_LIMITS
 import numpy as np
 import pytest
 

@@ -4,7 +4,7 @@
 
 from lwr4_fri_bridge.fri.handshake import FallbackReason, KrlPhase, REQUEST_CLOSE
 from lwr4_fri_bridge.fri.krl_program import DRIVES_OFF_REACTION_S, KrlProgram, ProgramInputs
-from lwr4_fri_bridge.types import FriQuality, FriState
+from lwr4_fri_bridge.robot_types import FriQuality, FriState
 import pytest
 
 DT = 0.001

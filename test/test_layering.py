@@ -24,7 +24,8 @@ def test_core_modules_do_not_import_rclpy():
     code = ('import importlib, sys\n'
             f'for name in {modules!r}:\n'
             '    importlib.import_module(name)\n'
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py'))\n"
+            'bad = sorted(m for m in sys.modules\n'
+            "             if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py'))\n"
             'print(bad)\n'
             'sys.exit(1 if bad else 0)\n')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

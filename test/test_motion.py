@@ -17,7 +17,7 @@ from lwr4_fri_bridge.motion import (cartesian_step, CartesianJog, CommandGuard, 
                                     MotionLimits, MotionState, Setpoint, StopMotion,
                                     stream_violations)
 from lwr4_fri_bridge.motion_pose import matrix_rotvec, rotvec_matrix
-from lwr4_fri_bridge.types import LWR4_LIMITS, N_JOINTS
+from lwr4_fri_bridge.robot_types import LWR4_LIMITS, N_JOINTS
 import numpy as np
 import pytest
 

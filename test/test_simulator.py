@@ -18,7 +18,7 @@ from lwr4_fri_bridge.fri.handshake import (FallbackReason, KrlPhase, PHASE_INDEX
                                            REQUEST_INDEX, SESSIONS_INDEX)
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
 from lwr4_fri_bridge.fri.simulator import RobotSimulator, SimulatorConfig
-from lwr4_fri_bridge.types import FriQuality, FriState, LWR4_LIMITS
+from lwr4_fri_bridge.robot_types import FriQuality, FriState, LWR4_LIMITS
 import numpy as np
 import pytest
 
@@ -315,8 +315,10 @@ def test_garbage_and_foreign_datagrams_do_not_disturb_the_exchange(endpoint, lau
     remote.until(lambda m: m.state == FriState.MON)
     summary = sim.finish()
     stats = endpoint.stats
-    assert stats.foreign == 15
-    assert stats.rejected_total == 15
+    # Junk from a foreign port and measurements from another host: both come from a source
+    # other than the live KRC, so both are foreign (dropped before decoding).
+    assert stats.foreign == 30
+    assert stats.rejected_total == 0
     assert summary['foreign_datagrams'] == sent_to_krc
     assert summary['commands_rejected']['wrong datagram id'] == garbage_from_remote
     assert summary['limit_violations'] == []

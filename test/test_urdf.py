@@ -7,7 +7,7 @@ from pathlib import Path
 import xml.etree.ElementTree as ET
 
 from lwr4_fri_bridge.kinematics import forward_kinematics, joint_frames
-from lwr4_fri_bridge.types import LWR4_LIMITS
+from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 import numpy as np
 
 URDF = Path(__file__).resolve().parents[1] / 'urdf' / 'lwr4.urdf'

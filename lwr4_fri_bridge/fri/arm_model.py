@@ -28,7 +28,7 @@ import math
 from typing import NamedTuple
 
 from lwr4_fri_bridge import kinematics
-from lwr4_fri_bridge.types import JointLimits, LWR4_LIMITS, N_JOINTS
+from lwr4_fri_bridge.robot_types import JointLimits, LWR4_LIMITS, N_JOINTS
 import numpy as np
 
 #: Time constant of the position servo, s.

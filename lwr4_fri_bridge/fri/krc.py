@@ -46,7 +46,7 @@ from lwr4_fri_bridge.fri.link_stats import LinkSnapshot, LinkStats
 from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket
 from lwr4_fri_bridge.fri.sim_config import SimulatorConfig
 from lwr4_fri_bridge.fri.sim_report import CommandRow, CycleRow, Histogram, Recorder, Recording
-from lwr4_fri_bridge.types import FriControl, FriQuality, FriState, JointLimits, LWR4_LIMITS
+from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState, JointLimits, LWR4_LIMITS
 
 #: Slack on the position limits for float32 rounding, rad.
 POSITION_TOLERANCE_RAD = 1e-6

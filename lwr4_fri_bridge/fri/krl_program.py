@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 from lwr4_fri_bridge.fri.handshake import (FallbackReason, KrlPhase, REQUEST_CLOSE,
                                            REQUEST_COMMAND)
-from lwr4_fri_bridge.types import FriQuality, FriState
+from lwr4_fri_bridge.robot_types import FriQuality, FriState
 
 #: How long KRL takes to notice that the drives went off (one interpreter cycle), s.
 DRIVES_OFF_REACTION_S = 0.012

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from lwr4_fri_bridge.types import FriQuality
+from lwr4_fri_bridge.robot_types import FriQuality
 import numpy as np
 
 #: Cycles in the statistics window (the header's "last 100 packets").

@@ -49,7 +49,7 @@ CMD_CARTDAMP = 0x2000
 #: Drive power with all seven drives on (one bit per drive, A1 = bit 0).
 POWER_ALL_ON = 0x7F
 
-# FRI state values on the wire (mirrors lwr4_fri_bridge.types.FriState).
+# FRI state values on the wire (mirrors lwr4_fri_bridge.robot_types.FriState).
 STATE_CMD = 2
 
 

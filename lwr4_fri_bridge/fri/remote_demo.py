@@ -20,7 +20,7 @@ import time
 from lwr4_fri_bridge.fri import handshake
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
-from lwr4_fri_bridge.types import FriQuality, FriState
+from lwr4_fri_bridge.robot_types import FriQuality, FriState
 
 
 def _phase_name(value: int) -> str:

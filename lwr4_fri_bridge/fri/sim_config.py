@@ -17,7 +17,7 @@ import math
 import socket
 
 from lwr4_fri_bridge.fri.faults import FaultConfig
-from lwr4_fri_bridge.types import JOINT_NAMES_FRI, LWR4_LIMITS, N_JOINTS
+from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, LWR4_LIMITS, N_JOINTS
 
 DEFAULT_REMOTE = ('127.0.0.1', 49938)
 DEFAULT_BIND = ('127.0.0.1', 0)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple
 
-from lwr4_fri_bridge.types import N_JOINTS
+from lwr4_fri_bridge.robot_types import N_JOINTS
 import numpy as np
 
 _CHUNK = 4096

@@ -42,7 +42,7 @@ from .motion_planner import Planner, PlanStatus
 from .motion_pose import axis_angle_matrix, make_rows, mat_mul, mat_vec, matrix_rotvec
 from .motion_pose import pose_rows, rotation, rotvec_matrix, rows_from_matrix, rows_matrix
 from .motion_pose import soft_joint_limits, translation, transpose
-from .types import FloatArray, JOINT_NAMES_FRI, N_JOINTS
+from .robot_types import FloatArray, JOINT_NAMES_FRI, N_JOINTS
 
 #: The path parameter runs from 0 to this.
 PATH_SCALE = 1.0
@@ -175,9 +175,9 @@ class LinearMotion:
 
         :raises MotionError: the LIN has already started
         """
-        if self._s != 0.0 or self.state is not MotionState.MOVING or self._stopping:
-            if not self._trivial:
-                raise MotionError('only a LIN that has not started can be handed over')
+        if not self._trivial and (self._s != 0.0 or self._stopping
+                                  or self.state is not MotionState.MOVING):
+            raise MotionError('only a LIN that has not started can be handed over')
         state = dict(self.__dict__)
         state['_path'] = None
         return state

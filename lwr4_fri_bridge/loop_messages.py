@@ -1,0 +1,145 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+What crosses the boundary of the control loop: requests in, snapshots and goal updates out.
+
+Everything here is an immutable, picklable value (NamedTuples of Python numbers and
+tuples), so the same messages travel through an in-process deque or between processes.
+Units: rad, rad/s, Nm, m, s; frames are 3x4 row-major ``[R|p]`` tuples in the robot base
+frame. Joint order is FRI order A1, A2, E1, A3, A4, A5, A6.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import NamedTuple
+
+
+class LoopState(enum.IntEnum):
+    """What the control loop is doing with the FRI link."""
+
+    #: No measurement from the KRC yet, or none for longer than the link timeout.
+    WAITING = 0
+    #: Measurements arrive; the KRC is in monitor mode; we mirror its command.
+    MONITOR = 1
+    #: We asked the KRL program for command mode and mirror until it is granted.
+    REQUESTING = 2
+    #: Command mode with drives on: the commands we send move the arm.
+    COMMAND = 3
+    #: The KRC fell back to monitor mode on its own (reason in the snapshot); we mirror.
+    FAULTED = 4
+    #: The loop has ended.
+    STOPPED = 5
+
+
+class GoalStatus(enum.IntEnum):
+    """Life of one motion goal."""
+
+    PENDING = 0
+    ACTIVE = 1
+    SUCCEEDED = 2
+    FAILED = 3
+    CANCELLED = 4
+
+    @property
+    def done(self) -> bool:
+        """Return True for the three final states."""
+        return self >= GoalStatus.SUCCEEDED
+
+
+class MotionKind(enum.IntEnum):
+    """Kind of motion the loop executes."""
+
+    IDLE = 0
+    JOINT = 1
+    STREAM = 2
+    LINEAR = 3
+    JOG_JOINT = 4
+    JOG_CARTESIAN = 5
+    STOPPING = 6
+    TRAJECTORY = 7
+
+
+class RequestKind(enum.IntEnum):
+    """Kinds of request posted to the loop."""
+
+    MOVE_JOINTS = 1
+    STREAM_JOINTS = 2
+    MOVE_LINEAR = 3
+    JOG_JOINTS = 4
+    JOG_CARTESIAN = 5
+    STOP = 6
+    SET_OVERRIDE = 7
+    COMMAND_MODE = 8
+    SET_TOOL = 9
+    MOVE_TRAJECTORY = 10
+    SHUTDOWN = 11
+    SET_LIMITS = 12
+
+
+class Request(NamedTuple):
+    """One request to the loop; ``payload`` depends on ``kind``."""
+
+    kind: RequestKind
+    goal_id: int
+    payload: object = None
+
+
+class GoalUpdate(NamedTuple):
+    """A goal changed status (sent by the loop)."""
+
+    goal_id: int
+    status: GoalStatus
+    reason: str = ''
+
+
+class Snapshot(NamedTuple):
+    """
+    The loop's view of the arm after one cycle (immutable).
+
+    ``stamp_ns`` is the wall-clock time (``time.time_ns()``) when the measurement was
+    received, for ROS headers; ``q_cmd`` is exactly what was sent in answer to it and
+    ``q_krc_cmd`` the KRC's own ``cmdJntPos + cmdJntPosFriOffset``.
+    """
+
+    cycle: int
+    stamp_ns: int
+    state: LoopState
+    fri_state: int
+    quality: int
+    control: int
+    power: int
+    drive_error: int
+    drive_warning: int
+    krl_phase: int
+    krl_reason: int
+    dt: float
+    q_msr: tuple[float, ...]
+    qd_est: tuple[float, ...]
+    tau_msr: tuple[float, ...]
+    tau_ext: tuple[float, ...]
+    ft_ext: tuple[float, ...]
+    q_cmd: tuple[float, ...]
+    q_krc_cmd: tuple[float, ...]
+    krc_tcp: tuple[float, ...]
+    tcp: tuple[float, ...]
+    tool: str
+    answer_rate: float
+    latency: float
+    jitter: float
+    miss_rate: float
+    miss_counter: int
+    rx_period_s: float
+    answer_time_s: float
+    lost: int
+    duplicates: int
+    stale: int
+    rejected: int
+    foreign: int
+    timeouts: int
+    guard_trips: int
+    guard_rule: str
+    motion: MotionKind
+    goal_id: int
+    override: float
+    fault: str

@@ -1,0 +1,103 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The control loop in a process of its own (``python -m lwr4_fri_bridge.loop_process``).
+
+Started by :class:`~lwr4_fri_bridge.loop_client.ProcessTransport` with two inherited Unix
+sockets (their file descriptors are the arguments) and the pickled :class:`LoopConfig` on
+standard input. The first event it sends is ``('ready', address)`` or ``('error', text)``.
+Snapshots that do not fit the socket buffer are dropped (latest-value semantics); goal
+updates are kept and sent as soon as there is room. The process ends when the request
+socket closes (its parent is gone) or on a SHUTDOWN request.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+import pickle
+import socket
+import sys
+import threading
+
+from lwr4_fri_bridge.control_loop import ControlLoop, LoopConfig
+from lwr4_fri_bridge.errors import BridgeError
+from lwr4_fri_bridge.loop_messages import Request, RequestKind, Snapshot
+
+
+def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket) -> None:
+    """
+    Run the loop in this process: requests in, events out (never blocking the cycle).
+
+    :param config: the loop's settings
+    :param requests: stream socket with pickled :class:`Request` objects, each after its
+        length (4 bytes, little-endian)
+    :param events: non-blocking DGRAM socket for pickled snapshots and goal updates
+    """
+    backlog: deque[bytes] = deque()
+    dumps = pickle.dumps
+
+    def outlet(event: object) -> None:
+        data = dumps(event, pickle.HIGHEST_PROTOCOL)
+        if backlog:
+            _flush(events, backlog)
+            if backlog:  # keep goal updates in order behind the ones still waiting
+                if type(event) is not Snapshot:
+                    backlog.append(data)
+                return
+        try:
+            events.send(data)
+        except BlockingIOError:
+            if type(event) is not Snapshot:
+                backlog.append(data)   # goal updates must arrive; snapshots may be dropped
+        except OSError:
+            pass
+
+    events.setblocking(False)
+    try:
+        loop = ControlLoop(config, outlet)
+    except BridgeError as err:
+        events.setblocking(True)
+        events.send(pickle.dumps(('error', str(err))))
+        return
+    events.setblocking(True)
+    events.send(pickle.dumps(('ready', loop.address)))
+    events.setblocking(False)
+
+    def read_requests() -> None:
+        reader = requests.makefile('rb')
+        while True:
+            try:
+                header = reader.read(4)
+                data = reader.read(int.from_bytes(header, 'little')) if len(header) == 4 else b''
+            except OSError:
+                data = b''
+            if not data:
+                loop.post(Request(RequestKind.SHUTDOWN, 0))
+                return
+            loop.post(pickle.loads(data))
+
+    threading.Thread(target=read_requests, name='lwr4_requests', daemon=True).start()
+    loop.run()
+    loop.stop()
+
+
+def _flush(sock: socket.socket, backlog: deque[bytes]) -> None:
+    while backlog:
+        try:
+            sock.send(backlog[0])
+        except BlockingIOError:
+            return
+        backlog.popleft()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: ``loop_process REQUEST_FD EVENT_FD`` with the config on stdin."""
+    args = sys.argv[1:] if argv is None else argv
+    requests = socket.socket(fileno=int(args[0]))
+    events = socket.socket(fileno=int(args[1]))
+    config = pickle.load(sys.stdin.buffer)
+    run_child(config, requests, events)
+
+
+if __name__ == '__main__':
+    main()

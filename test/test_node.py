@@ -1,0 +1,452 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""The ROS 2 node end to end: real rclpy, the node and the simulator as separate processes."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from lwr4_fri_bridge.conversions import matrix_from_pose, ns_from_time, time_from_ns
+from lwr4_fri_bridge.kinematics import forward_kinematics
+from lwr4_fri_bridge.pose import matrix_from_kuka, quaternion_from_matrix
+from nav_msgs.srv import GetPlan
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+CYCLE_MS = 2
+BRIDGE = '/lwr4_fri_bridge'
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     reliability=ReliabilityPolicy.RELIABLE)
+NAMES = ['lwr_a1_joint', 'lwr_a2_joint', 'lwr_e1_joint', 'lwr_a3_joint', 'lwr_a4_joint',
+         'lwr_a5_joint', 'lwr_a6_joint']
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+class Bridge:
+    """The simulator and the bridge node as processes, plus a client node in this process."""
+
+    def __init__(self, sim_args: tuple[str, ...] = (), namespace: str = '') -> None:
+        """Start both processes and the client; wait for the first joint_states."""
+        port = _free_port()
+        env = dict(os.environ)
+        remap = ['-r', f'__ns:={namespace}'] if namespace else []
+        self.node_proc = subprocess.Popen(
+            [sys.executable, '-m', 'lwr4_fri_bridge.node', '--ros-args', *remap,
+             '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1'], env=env)
+        bridge = f'{namespace}{BRIDGE}'
+        self.bridge = bridge
+        self.sim = subprocess.Popen(
+            [sys.executable, '-m', 'lwr4_fri_bridge.fri.simulator', '--remote',
+             f'127.0.0.1:{port}', '--cycle-ms', str(CYCLE_MS), *sim_args], env=env)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node('test_client', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.joint_states: list[JointState] = []
+        self.raw_joint_states: list[tuple[int, bytes]] = []
+        self.commanded: JointState | None = None
+        self.tcp: PoseStamped | None = None
+        self.status: dict[str, str] = {}
+        self.diagnostics: list[DiagnosticArray] = []
+        n = self.node
+        n.create_subscription(JointState, f'{namespace}/joint_states', self._on_js, 100)
+        n.create_subscription(JointState, f'{namespace}/joint_states', self._on_raw, 100,
+                              raw=True)
+        n.create_subscription(JointState, f'{bridge}/commanded_joint_states',
+                              lambda m: setattr(self, 'commanded', m), 10)
+        n.create_subscription(PoseStamped, f'{bridge}/tcp_pose',
+                              lambda m: setattr(self, 'tcp', m), 10)
+        n.create_subscription(DiagnosticStatus, f'{bridge}/motion_status', self._on_status,
+                              LATCHED)
+        n.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
+        self.pubs = {
+            'joint_command': n.create_publisher(JointState, f'{bridge}/joint_command', 10),
+            'commands': n.create_publisher(Float64MultiArray, f'{bridge}/commands', 10),
+            'trajectory': n.create_publisher(JointTrajectory, f'{bridge}/joint_trajectory',
+                                             10),
+            'cartesian': n.create_publisher(PoseStamped, f'{bridge}/cartesian_goal', 10),
+            'jog_joint': n.create_publisher(JointState, f'{bridge}/jog/joint', 10),
+            'jog_twist': n.create_publisher(TwistStamped, f'{bridge}/jog/twist', 10),
+        }
+        assert self.spin_until(lambda: self.commanded is not None, 30.0), 'no bridge'
+        for pub in self.pubs.values():
+            assert self.spin_until(lambda p=pub: p.get_subscription_count() > 0, 10.0)
+
+    def _on_js(self, msg: JointState) -> None:
+        self.joint_states.append(msg)
+
+    def _on_raw(self, data: bytes) -> None:
+        self.raw_joint_states.append((time.time_ns(), data))
+
+    def _on_status(self, msg: DiagnosticStatus) -> None:
+        self.status = {kv.key: kv.value for kv in msg.values}
+
+    def spin_until(self, predicate, timeout_s: float) -> bool:
+        """Spin the client until ``predicate()``; False on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return bool(predicate())
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin the client for a while."""
+        self.spin_until(lambda: False, seconds)
+
+    def call(self, srv_type, name: str, request, timeout_s: float = 20.0):
+        """Call a service of the bridge and return the response."""
+        client = self.node.create_client(srv_type, f'{self.bridge}/{name}')
+        assert client.wait_for_service(timeout_sec=10.0), name
+        future = client.call_async(request)
+        assert self.spin_until(future.done, timeout_s), f'{name} did not answer'
+        return future.result()
+
+    def outcome(self, stamp_ns: int, timeout_s: float = 30.0) -> dict[str, str]:
+        """Wait for motion_status to report the goal with this stamp as ended."""
+        def ended() -> bool:
+            return (self.status.get('last_goal_stamp_ns') == str(stamp_ns)
+                    and self.status.get('last_outcome') in ('SUCCEEDED', 'FAILED',
+                                                            'CANCELLED', 'REFUSED'))
+        assert self.spin_until(ended, timeout_s), self.status
+        return dict(self.status)
+
+    def set_param(self, name: str, value) -> tuple[bool, str]:
+        """Set one parameter on the bridge; return (successful, reason)."""
+        pv = ParameterValue()
+        if isinstance(value, str):
+            pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+        elif isinstance(value, list):
+            pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, value
+        else:
+            pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, float(value)
+        result = self.call(SetParameters, 'set_parameters',
+                           SetParameters.Request(parameters=[Parameter(name=name, value=pv)]))
+        return result.results[0].successful, result.results[0].reason
+
+    def joints(self) -> np.ndarray:
+        """Return the latest commanded joints."""
+        self.spin_for(0.05)
+        return np.array(self.commanded.position)
+
+    def close(self) -> None:
+        """Stop everything; never raises."""
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        for proc in (self.node_proc, self.sim):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in (self.node_proc, self.sim):
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.fixture(scope='module')
+def bridge():
+    """One simulator + bridge for the module's tests (each test moves relative to now)."""
+    b = Bridge()
+    yield b
+    b.close()
+
+
+def _joint_goal(bridge: Bridge, deltas_deg: dict[int, float]) -> list[float]:
+    q = list(bridge.joints())
+    for i, d in deltas_deg.items():
+        q[i] += math.radians(d)
+    return q
+
+
+def _publish_goal(bridge: Bridge, q: list[float], names=()) -> int:
+    stamp = time.time_ns()
+    msg = JointState(name=list(names), position=list(q))
+    msg.header.stamp = time_from_ns(stamp)
+    bridge.pubs['joint_command'].publish(msg)
+    return stamp
+
+
+def test_joint_states_arrive_at_the_fri_rate_with_increasing_stamps(bridge):
+    """joint_states comes every FRI cycle, named, stamped in increasing order."""
+    bridge.joint_states.clear()
+    start = time.monotonic()
+    bridge.spin_for(2.0)
+    elapsed = time.monotonic() - start
+    msgs = list(bridge.joint_states)
+    rate = len(msgs) / elapsed
+    assert 0.8 * 1000 / CYCLE_MS < rate < 1.2 * 1000 / CYCLE_MS, rate
+    stamps = [ns_from_time(m.header.stamp) for m in msgs]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert list(msgs[-1].name) == NAMES
+    assert len(msgs[-1].position) == len(msgs[-1].velocity) == len(msgs[-1].effort) == 7
+
+
+def test_joint_command_moves_the_arm(bridge):
+    """A JointState goal (named, shuffled order) is reached and reported on motion_status."""
+    goal = _joint_goal(bridge, {0: 10.0, 3: -5.0})
+    order = [3, 0, 1, 2, 6, 5, 4]
+    stamp = _publish_goal(bridge, [goal[i] for i in order], [NAMES[i] for i in order])
+    status = bridge.outcome(stamp)
+    assert status['last_outcome'] == 'SUCCEEDED', status
+    np.testing.assert_allclose(bridge.joints(), goal, atol=1e-6)
+    bridge.spin_for(0.1)
+    np.testing.assert_allclose(bridge.joint_states[-1].position, goal, atol=1e-3)
+
+
+def test_streamed_commands_are_followed(bridge):
+    """Float64MultiArray targets at 50 Hz are followed smoothly to the last one."""
+    q0 = bridge.joints()
+    for k in range(50):
+        target = q0.copy()
+        target[0] += 0.15 * math.sin(math.pi * k / 49)
+        target[5] += 0.1 * k / 49
+        bridge.pubs['commands'].publish(Float64MultiArray(data=list(target)))
+        bridge.spin_for(0.02)
+    assert bridge.spin_until(lambda: np.abs(bridge.joints() - target).max() < 1e-6, 10.0)
+
+
+def test_move_to_pose_and_move_linear_services(bridge):
+    """Call the GetPlan services: PTP to the thesis's first pose, then a LIN (plans given)."""
+    assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
+    for service, values in (('move_to_pose', (550.0, 120.0, 650.0, 50.0, -10.0, 100.0)),
+                            ('move_linear', (550.0, 200.0, 600.0, 50.0, -10.0, 100.0))):
+        target = matrix_from_kuka(values)
+        stamp = time.time_ns()
+        request = GetPlan.Request()
+        request.goal.header.stamp = time_from_ns(stamp)
+        p, o = request.goal.pose.position, request.goal.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in target[:3, 3])
+        o.x, o.y, o.z, o.w = quaternion_from_matrix(target)
+        response = bridge.call(GetPlan, service, request)
+        assert len(response.plan.poses) > 2, bridge.status
+        end = matrix_from_pose(response.plan.poses[-1].pose)
+        np.testing.assert_allclose(end[:3, 3], target[:3, 3], atol=1e-6)
+        status = bridge.outcome(stamp)
+        assert status['last_outcome'] == 'SUCCEEDED', status
+        reached = forward_kinematics(bridge.joints())
+        np.testing.assert_allclose(reached[:3, 3], target[:3, 3], atol=1e-5)
+        np.testing.assert_allclose(reached[:3, :3], target[:3, :3], atol=1e-5)
+
+
+def test_cartesian_goal_topic(bridge):
+    """A PoseStamped on cartesian_goal moves the TCP there (PTP)."""
+    pose = forward_kinematics(bridge.joints())
+    pose[2, 3] -= 0.04
+    stamp = time.time_ns()
+    msg = PoseStamped()
+    msg.header.stamp = time_from_ns(stamp)
+    msg.header.frame_id = 'lwr_base_link'
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = pose[:3, 3]
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_matrix(pose)
+    bridge.pubs['cartesian'].publish(msg)
+    assert bridge.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
+    np.testing.assert_allclose(forward_kinematics(bridge.joints())[:3, 3], pose[:3, 3],
+                               atol=1e-6)
+
+
+def test_bad_input_is_refused_with_a_reason_and_moves_nothing(bridge):
+    """NaN, wrong length, unknown names or frames, unreachable goals, bad parameters."""
+    bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
+    before = bridge.joints()
+    cases = [
+        ([math.nan] * 7, (), 'finite'),
+        ([0.0] * 6, (), '7 values'),
+        ([0.0] * 7, ['a', 'b', 'c', 'd', 'e', 'f', 'g'], 'unknown joint names'),
+        (list(before[:1]) + [math.radians(130.0)] + list(before[2:]), (), 'A2'),
+    ]
+    for q, names, reason in cases:
+        stamp = _publish_goal(bridge, q, names)
+        status = bridge.outcome(stamp)
+        assert status['last_outcome'] == 'REFUSED' and reason in status['last_reason'], status
+    request = GetPlan.Request()
+    request.goal.header.frame_id = 'world_of_warcraft'
+    request.goal.pose.orientation.w = 1.0
+    stamp = time.time_ns()
+    request.goal.header.stamp = time_from_ns(stamp)
+    assert bridge.call(GetPlan, 'move_to_pose', request).plan.poses == []
+    assert 'unknown goal frame' in bridge.outcome(stamp)['last_reason']
+    request.goal.header.frame_id = ''
+    request.goal.pose.position.x = 1.5
+    stamp = time.time_ns()
+    request.goal.header.stamp = time_from_ns(stamp)
+    assert bridge.call(GetPlan, 'move_linear', request).plan.poses == []
+    assert 'reach' in bridge.outcome(stamp)['last_reason']
+    twist = TwistStamped()
+    twist.header.frame_id = 'moon'
+    bridge.pubs['jog_twist'].publish(twist)
+    for name, value, reason in (('speed_override', 0.0, 'override'),
+                                ('speed_override', 1.5, 'override'),
+                                ('active_tool', 'hammer', 'unknown tool'),
+                                ('max_joint_velocity', [5.0] * 7, 'datasheet'),
+                                ('max_joint_jerk', [-1.0] * 7, 'positive')):
+        ok, why = bridge.set_param(name, value)
+        assert not ok and reason in why, (name, why)
+    bridge.spin_for(0.3)
+    np.testing.assert_array_equal(bridge.joints(), before)
+
+
+def test_parameters_change_at_run_time_and_read_back(bridge):
+    """speed_override and active_tool change at run time; every parameter reads back."""
+    assert bridge.set_param('speed_override', 0.5) == (True, '')
+    assert bridge.set_param('active_tool', 'tool1') == (True, '')
+    bridge.spin_for(0.1)
+    with_tool = matrix_from_pose(bridge.tcp.pose)
+    flange = forward_kinematics(bridge.joints())
+    np.testing.assert_allclose(with_tool[:3, 3], flange[:3, 3] + flange[:3, 2] * 0.1, atol=1e-4)
+    assert bridge.set_param('active_tool', 'flange') == (True, '')
+    assert bridge.set_param('speed_override', 1.0) == (True, '')
+    names = ['fri_port', 'bind_address', 'krc_address', 'joint_names', 'base_frame',
+             'world_offset', 'tool_names', 'active_tool', 'joint_states_decimation',
+             'speed_override', 'max_joint_velocity', 'max_joint_acceleration',
+             'max_joint_jerk', 'max_cartesian_speed', 'jog_timeout_s', 'link_timeout_s',
+             'command_mode_timeout_s', 'loop_in_process', 'tools.tool1', 'tools.tool2']
+    values = bridge.call(GetParameters, 'get_parameters',
+                         GetParameters.Request(names=names)).values
+    assert [v.type != ParameterType.PARAMETER_NOT_SET for v in values] == [True] * len(names)
+    assert values[1].string_value == '127.0.0.1' and values[9].double_value == 1.0
+
+
+def test_jogging_moves_and_stops_when_the_commands_stop(bridge):
+    """jog/joint at 50 Hz moves A1; silence stops the arm (dead-man)."""
+    before = bridge.joints()
+    for _ in range(25):
+        bridge.pubs['jog_joint'].publish(JointState(velocity=[0.2, 0, 0, 0, 0, 0, 0]))
+        bridge.spin_for(0.02)
+    bridge.spin_for(1.0)
+    after = bridge.joints()
+    assert after[0] - before[0] > 0.05
+    bridge.spin_for(0.2)
+    np.testing.assert_array_equal(bridge.joints(), after)
+    twist = TwistStamped()
+    twist.twist.linear.z = -0.03
+    start = forward_kinematics(after)
+    for _ in range(25):
+        bridge.pubs['jog_twist'].publish(twist)
+        bridge.spin_for(0.02)
+    bridge.spin_for(1.0)
+    moved = forward_kinematics(bridge.joints())[:3, 3] - start[:3, 3]
+    assert moved[2] < -0.005 and abs(moved[0]) < 1e-4 and abs(moved[1]) < 1e-4
+
+
+def test_joint_trajectory_is_executed(bridge):
+    """A JointTrajectory with two points is followed to its last point."""
+    assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
+    q0 = bridge.joints()
+    msg = JointTrajectory(joint_names=NAMES)
+    stamp = time.time_ns()
+    msg.header.stamp = time_from_ns(stamp)
+    for t, delta in ((1.0, 0.1), (2.0, 0.0)):
+        point = JointTrajectoryPoint(positions=list(q0 + np.array([delta, 0, 0, 0, 0, 0, 0])))
+        point.time_from_start.sec = int(t)
+        msg.points.append(point)
+    bridge.pubs['trajectory'].publish(msg)
+    status = bridge.outcome(stamp)
+    assert status['last_outcome'] == 'SUCCEEDED', status
+    np.testing.assert_allclose(bridge.joints(), q0, atol=1e-6)
+    too_fast = JointTrajectory(joint_names=NAMES)
+    stamp = time.time_ns()
+    too_fast.header.stamp = time_from_ns(stamp)
+    point = JointTrajectoryPoint(positions=list(q0 + np.array([1.0, 0, 0, 0, 0, 0, 0])))
+    point.time_from_start.nanosec = 100_000_000
+    too_fast.points.append(point)
+    bridge.pubs['trajectory'].publish(too_fast)
+    status = bridge.outcome(stamp)
+    assert status['last_outcome'] == 'REFUSED' and 'needs a speed' in status['last_reason']
+
+
+def test_stop_and_command_mode_services(bridge):
+    """~/stop ends a motion; ~/request_command_mode false hands the arm back to the KRC."""
+    stamp = _publish_goal(bridge, _joint_goal(bridge, {0: -60.0}))
+    bridge.spin_for(0.3)
+    result = bridge.call(Trigger, 'stop', Trigger.Request())
+    assert result.success, result.message
+    assert bridge.outcome(stamp)['last_outcome'] == 'CANCELLED'
+    result = bridge.call(SetBool, 'request_command_mode', SetBool.Request(data=False))
+    assert result.success, result.message
+    assert bridge.spin_until(lambda: bridge.status.get('state') == 'MONITOR', 10.0)
+    stamp = _publish_goal(bridge, _joint_goal(bridge, {0: 5.0}))
+    assert bridge.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
+
+
+def test_diagnostics_report_the_link(bridge):
+    """/diagnostics (1 Hz) carries the FRI state, quality and the KRC's statistics."""
+    bridge.diagnostics.clear()
+    assert bridge.spin_until(lambda: len(bridge.diagnostics) >= 2, 5.0)
+    status = bridge.diagnostics[-1].status[0]
+    keys = {kv.key: kv.value for kv in status.values}
+    for key in ('FRI state', 'quality', 'KRC answer rate', 'KRC latency [ms]',
+                'KRC jitter [ms]', 'KRC miss rate', 'KRC miss counter', 'receive period [ms]',
+                'answer time [us]', 'lost measurements', 'guard trips', 'drive power'):
+        assert key in keys, key
+    assert float(keys['KRC answer rate']) > 0.9
+    assert abs(float(keys['receive period [ms]']) - CYCLE_MS) < CYCLE_MS
+
+
+def test_joint_states_written_to_a_rosbag2_file_read_back_intact(bridge, tmp_path):
+    """Serialized joint_states go into a rosbag2 (rosbags library) and come back equal."""
+    from rosbags.rosbag2 import Reader, Writer
+    from rosbags.typesys import get_typestore, Stores
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    bridge.raw_joint_states.clear()
+    bridge.spin_for(0.5)
+    recorded = list(bridge.raw_joint_states)
+    assert len(recorded) > 100
+    path = tmp_path / 'bag'
+    with Writer(path, version=9) as writer:
+        conn = writer.add_connection('/joint_states', 'sensor_msgs/msg/JointState',
+                                     typestore=typestore)
+        for stamp, data in recorded:
+            writer.write(conn, stamp, data)
+    with Reader(path) as reader:
+        back = [(stamp, bytes(data)) for _, stamp, data in reader.messages()]
+    assert back == recorded
+    first = deserialize_message(back[0][1], JointState)
+    decoded = typestore.deserialize_cdr(back[0][1], 'sensor_msgs/msg/JointState')
+    assert list(decoded.position) == list(first.position) and list(first.name) == NAMES
+
+
+def test_fallback_to_monitor_is_reported_and_recovered(tmp_path):
+    """
+    A KRC fallback fails the goal with the reason; the next goal works, no restart.
+
+    This bridge runs in a namespace next to the module's one: two arms side by side.
+    """
+    b = Bridge(('--monitor-at', '3.0'), namespace='/second_arm')
+    try:
+        assert b.set_param('speed_override', 0.2) == (True, '')
+        stamp = _publish_goal(b, _joint_goal(b, {0: 90.0}))
+        status = b.outcome(stamp)
+        assert status['last_outcome'] == 'FAILED', status
+        assert 'forced monitor' in status['last_reason']
+        assert b.set_param('speed_override', 1.0) == (True, '')
+        stamp = _publish_goal(b, _joint_goal(b, {0: -5.0}))
+        assert b.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
+    finally:
+        b.close()

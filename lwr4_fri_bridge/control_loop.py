@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+import gc
 import math
 import threading
 import time
@@ -48,6 +49,10 @@ from lwr4_fri_bridge.robot_types import FriQuality, N_JOINTS
 Outlet = Callable[[object], None]
 
 _MAX_CATCH_UP_STEPS = 5
+#: With ``manage_gc``: collect the youngest generation every this many cycles.
+GC_YOUNG_EVERY = 50
+#: With ``manage_gc``: a full collection outside command mode every this many cycles.
+GC_FULL_EVERY = 5000
 
 
 @dataclass(frozen=True)
@@ -67,6 +72,13 @@ class LoopConfig:
     :param active_tool: the tool whose pose is reported and used for Cartesian motion
     :param jog_timeout_s: dead-man time of jogging, s
     :param stream_timeout_s: a streamed target older than this is treated as ended, s
+    :param realtime_priority: SCHED_FIFO priority (1..99) the loop process asks for, 0 for
+        none; without the permission (root or CAP_SYS_NICE) it runs at normal priority
+    :param manage_gc: take the cyclic garbage collector out of the cycle: automatic
+        collection off, the young generation collected right after an answer every
+        ``GC_YOUNG_EVERY`` cycles, full collections only outside command mode. A full
+        collection over a LIN's tables takes milliseconds, longer than a cycle. Set by the
+        loop process, which owns its interpreter; a thread loop leaves the GC alone.
     """
 
     bind_address: str = '0.0.0.0'
@@ -81,6 +93,8 @@ class LoopConfig:
     active_tool: str = 'flange'
     jog_timeout_s: float = 0.1
     stream_timeout_s: float = 0.1
+    realtime_priority: int = 20
+    manage_gc: bool = False
 
     def __post_init__(self) -> None:
         """Reject settings the loop cannot run with."""
@@ -92,6 +106,8 @@ class LoopConfig:
         if not 0.0 < self.velocity_cutoff_hz <= 500.0:
             raise ValueError(f'velocity_cutoff_hz {self.velocity_cutoff_hz} is outside '
                              '(0, 500] Hz')
+        if not 0 <= self.realtime_priority <= 99:
+            raise ValueError(f'realtime_priority {self.realtime_priority} is outside 0..99')
         if self.active_tool not in self.tools:
             raise ValueError(f'active tool {self.active_tool!r} is not one of '
                              f'{sorted(self.tools)}')
@@ -181,6 +197,31 @@ class ControlLoop:
         if request.kind is RequestKind.SHUTDOWN:
             self._stop.set()  # also when no measurement arrives to drain the inbox
 
+    def warm_up(self) -> None:
+        """
+        Exercise every motion type once before the first measurement.
+
+        The first construction of a Ruckig planner and the first IK, guard and stop cost
+        milliseconds (lazy initialisation); paid here, they cannot delay an answer later.
+        """
+        start = Setpoint.at_rest((0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0))
+        guard = CommandGuard(self._limits, 0.001)
+        guard.reset(start.q)
+        target = (0.1, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0)
+        motions = [JointMotion(self._limits, 0.001, start, target),
+                   JointStream(self._limits, 0.001, start),
+                   JointJog(self._limits, 0.001, start),
+                   CartesianJog(self._limits, 0.001, start)]
+        motions[1].set_target(target)
+        motions[2].command((0.1,) * N_JOINTS)
+        motions[3].command((0.01, 0.0, 0.0, 0.0, 0.0, 0.0))
+        for motion in motions:
+            for _ in range(3):
+                guard.check(motion.step().q)
+            motion.stop()
+            motion.step()
+            guard.reset(start.q)
+
     def start(self) -> None:
         """Run the loop in a daemon thread."""
         self._thread = threading.Thread(target=self.run, name='lwr4_fri_loop', daemon=True)
@@ -196,6 +237,8 @@ class ControlLoop:
     def run(self) -> None:
         """Answer measurements until :meth:`stop` or a SHUTDOWN request."""
         endpoint = self._endpoint
+        if self.config.manage_gc:
+            gc.disable()
         try:
             while not self._stop.is_set():
                 try:
@@ -211,6 +254,8 @@ class ControlLoop:
                 except Exception as err:  # noqa: B902 - the loop must survive any bug
                     self._on_cycle_error(msr, err)
         finally:
+            if self.config.manage_gc:
+                gc.enable()
             self._state = LoopState.STOPPED
             self._fail_all('the control loop stopped')
 
@@ -227,6 +272,16 @@ class ControlLoop:
         sent_ns = time.perf_counter_ns()
         self._q_sent = q
         self._publish(msr, rx_ns, sent_ns)
+        if self.config.manage_gc:
+            self._collect_garbage()
+
+    def _collect_garbage(self) -> None:
+        """Young generation now and then; everything only while the KRC is not commanded."""
+        cycle = self._cycle
+        if cycle % GC_FULL_EVERY == 0 and self._state is not LoopState.COMMAND:
+            gc.collect()
+        elif cycle % GC_YOUNG_EVERY == 0:
+            gc.collect(0)
 
     def _set_dt(self, msr: MeasurementPacket) -> None:
         dt = round(msr.desired_cmd_sample_time, 6)

@@ -38,7 +38,7 @@ from lwr4_fri_bridge.control_loop import ControlLoop, LoopConfig
 from lwr4_fri_bridge.errors import BridgeError, EndpointError, MotionError
 from lwr4_fri_bridge.loop_messages import (GoalStatus, GoalUpdate, LoopState, MotionKind,
                                            Request, RequestKind, Snapshot)
-from lwr4_fri_bridge.motion import LinearMotion, MotionLimits, Setpoint
+from lwr4_fri_bridge.motion import MotionLimits, plan_linear, Setpoint
 from lwr4_fri_bridge.motion_common import check_within
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, N_JOINTS
 from lwr4_fri_bridge.trajectory import plan_trajectory
@@ -369,6 +369,8 @@ class LoopClient:
         Move the TCP on a straight line (orientation by slerp) to ``pose``.
 
         The whole path is validated here, before anything moves; the arm must be at rest.
+        The elbow angle is held if that stays within the joint limits, else it turns
+        smoothly along the path (:func:`~lwr4_fri_bridge.motion.plan_linear`).
 
         :param pose: 4x4 base -> TCP transform, metres
         :param tool: tool name (default: the active tool)
@@ -381,8 +383,8 @@ class LoopClient:
         if snap.motion is not MotionKind.IDLE:
             raise MotionError(f'LIN needs the arm at rest; it is executing a '
                               f'{snap.motion.name.lower()} motion (stop it or wait)')
-        motion = LinearMotion(self._limits, snap.dt, Setpoint.at_rest(self._seed()), pose,
-                              tool=self._tool_matrix(tool), override=self._override)
+        motion = plan_linear(self._limits, snap.dt, Setpoint.at_rest(self._seed()), pose,
+                             tool=self._tool_matrix(tool), override=self._override)
         handle = self._post(RequestKind.MOVE_LINEAR, motion)
         if not with_path:
             return handle

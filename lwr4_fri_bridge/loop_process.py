@@ -14,6 +14,8 @@ socket closes (its parent is gone) or on a SHUTDOWN request.
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
+import os
 import pickle
 import socket
 import sys
@@ -22,6 +24,7 @@ import threading
 from lwr4_fri_bridge.control_loop import ControlLoop, LoopConfig
 from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.loop_messages import Request, RequestKind, Snapshot
+from lwr4_fri_bridge.realtime import freeze_heap, raise_priority
 
 
 def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket) -> None:
@@ -77,6 +80,8 @@ def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket
             loop.post(pickle.loads(data))
 
     threading.Thread(target=read_requests, name='lwr4_requests', daemon=True).start()
+    loop.warm_up()
+    freeze_heap()
     loop.run()
     loop.stop()
 
@@ -95,7 +100,12 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     requests = socket.socket(fileno=int(args[0]))
     events = socket.socket(fileno=int(args[1]))
-    config = pickle.load(sys.stdin.buffer)
+    config = replace(pickle.load(sys.stdin.buffer), manage_gc=True)
+    # Unpickling a long LIN in the request thread must not hold the interpreter lock for
+    # the default 5 ms: hand it to the loop thread within 0.1 ms.
+    sys.setswitchinterval(1e-4)
+    print(f'lwr4_fri_bridge loop process {os.getpid()}: '
+          f'{raise_priority(config.realtime_priority)}', file=sys.stderr, flush=True)
     run_child(config, requests, events)
 
 

@@ -54,7 +54,9 @@ cycle stops the motion and is kept in ``motion.error``.
   linear_speed=None, angular_speed=None)``: LIN, planned and validated in the constructor
   (reach, joint range, singularities, joint speed/acceleration/jerk via path slow-down);
   raises UnreachableError / JointLimitError / MotionError with the place and the reason, or
-  ValueError for bad input, before anything moves. Must start at rest.
+  ValueError for bad input, before anything moves. Must start at rest. ``elbow_goal`` lets
+  the elbow turn along the path; :func:`plan_linear` holds the elbow when it can and
+  otherwise picks the nearest goal elbow angle whose whole path validates.
 - :class:`JointJog` ``(limits, dt, start, *, override=1.0, timeout_s=0.1)``: ``command(v)``
   sets joint speeds and refreshes the dead-man; silence for ``timeout_s`` stops it.
 - :class:`CartesianJog` ``(limits, dt, start, *, frame='base'|'tool', tool=None,
@@ -96,7 +98,7 @@ from .guard import stream_violations
 from .motion_common import MotionLimits, MotionState, Setpoint
 from .motion_jog import CartesianJog, JointJog
 from .motion_joint import joint_step, JointMotion, StopMotion
-from .motion_linear import cartesian_step, LinearMotion
+from .motion_linear import cartesian_step, LinearMotion, plan_linear
 from .motion_stream import JointStream
 
 #: Every motion class (for isinstance checks in the control loop).
@@ -105,6 +107,6 @@ MOTION_TYPES = (JointMotion, JointStream, StopMotion, JointJog, CartesianJog, Li
 __all__ = [
     'CartesianJog', 'CommandGuard', 'GuardResult', 'GuardRule', 'JointJog', 'JointMotion',
     'JointStream', 'LinearMotion', 'MOTION_TYPES', 'MotionLimits', 'MotionState', 'Setpoint',
-    'StopMotion', 'cartesian_step', 'joint_step', 'quantisation_tolerance',
+    'StopMotion', 'cartesian_step', 'joint_step', 'plan_linear', 'quantisation_tolerance',
     'stream_violations',
 ]

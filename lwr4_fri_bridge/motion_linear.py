@@ -80,6 +80,10 @@ class LinearMotion:
     :param tool: 4x4 transform flange -> tool centre point (None: the flange)
     :param override: speed override, 0.01 .. 1
     :param elbow: elbow angle psi to hold, rad (default: the start's)
+    :param elbow_goal: elbow angle at the goal, rad: the elbow then turns from ``elbow`` to
+        it along the path (a smoothstep in the path fraction, so it starts and ends at
+        rest) while the TCP stays on the line; None holds ``elbow`` (see
+        :func:`plan_linear`, which picks one when holding the elbow is not feasible)
     :param linear_speed: cap on the TCP speed, m/s (at 100 % override)
     :param angular_speed: cap on the TCP rotation speed, rad/s (at 100 % override)
     :raises ValueError: on malformed arguments (NaN, wrong shape, not a rigid transform)
@@ -96,7 +100,7 @@ class LinearMotion:
                  goal: Sequence[Sequence[float]] | FloatArray, *,
                  tool: Sequence[Sequence[float]] | FloatArray | None = None,
                  override: float = 1.0, elbow: float | None = None,
-                 linear_speed: float | None = None,
+                 elbow_goal: float | None = None, linear_speed: float | None = None,
                  angular_speed: float | None = None) -> None:
         """Plan and validate the LIN; raise before anything moves if it cannot be done."""
         if not isinstance(limits, MotionLimits):
@@ -126,6 +130,10 @@ class LinearMotion:
         if elbow is not None and not math.isfinite(elbow):
             raise ValueError(f'elbow angle must be finite, got {elbow!r}')
         self.elbow = elbow_angle(q0) if elbow is None else float(elbow)
+        if elbow_goal is not None and not math.isfinite(elbow_goal):
+            raise ValueError(f'goal elbow angle must be finite, got {elbow_goal!r}')
+        #: Elbow angle at the goal, rad (equal to ``elbow`` when the elbow is held).
+        self.elbow_goal = self.elbow if elbow_goal is None else float(elbow_goal)
         self._ik_limits = soft_joint_limits(limits)
         # The segment.
         self._p0 = translation(start_rows)
@@ -205,9 +213,22 @@ class LinearMotion:
         """
         return np.array(rows_matrix(self._pose_rows(min(1.0, max(0.0, s)))))
 
+    def _elbow_at(self, s: float) -> float:
+        """Return the elbow angle at path fraction ``s`` (smoothstep from start to goal)."""
+        if self.elbow_goal == self.elbow:
+            return self.elbow
+        w = s * s * (3.0 - 2.0 * s)
+        return self.elbow + w * (self.elbow_goal - self.elbow)
+
+    def _elbow_text(self) -> str:
+        if self.elbow_goal == self.elbow:
+            return f'with the elbow angle held at {math.degrees(self.elbow):.1f} deg'
+        return (f'with the elbow angle turning from {math.degrees(self.elbow):.1f} to '
+                f'{math.degrees(self.elbow_goal):.1f} deg')
+
     def _solve(self, s: float, seed: Sequence[float]) -> list[float]:
         q = inverse_kinematics(rows_matrix(self._pose_rows(s)), seed, tool=self._tool_list,
-                               elbow_angle=self.elbow, limits=self._ik_limits)
+                               elbow_angle=self._elbow_at(s), limits=self._ik_limits)
         return q.tolist()
 
     def _where(self, s: float) -> str:
@@ -221,12 +242,12 @@ class LinearMotion:
         """Raise JointLimitError if the seed's own branch breaks a limit at ``s``."""
         try:
             inverse_kinematics(rows_matrix(self._pose_rows(s)), seed, tool=self._tool_list,
-                               elbow_angle=self.elbow, limits=self._ik_limits,
+                               elbow_angle=self._elbow_at(s), limits=self._ik_limits,
                                family=solution_family(seed))
         except JointLimitError as err:
-            raise JointLimitError(f'LIN refused: joint limit {self._where(s)} with the elbow '
-                                  f'angle held at {math.degrees(self.elbow):.1f} deg (only '
-                                  f'another branch, a jump away, stays within): {err}',
+            raise JointLimitError(f'LIN refused: joint limit {self._where(s)} '
+                                  f'{self._elbow_text()} (only another branch, a jump away, '
+                                  f'stays within): {err}',
                                   err.joint, err.excess_rad) from err
         except KinematicsError:
             pass
@@ -245,9 +266,9 @@ class LinearMotion:
                 raise UnreachableError(f'LIN refused: the segment leaves the reach '
                                        f'{self._where(s)}: {err}', err.distance_m) from err
             except JointLimitError as err:
-                raise JointLimitError(f'LIN refused: joint limit {self._where(s)} with the '
-                                      f'elbow angle held at {math.degrees(self.elbow):.1f} '
-                                      f'deg: {err}', err.joint, err.excess_rad) from err
+                raise JointLimitError(f'LIN refused: joint limit {self._where(s)} '
+                                      f'{self._elbow_text()}: {err}', err.joint,
+                                      err.excess_rad) from err
             except KinematicsError as err:
                 raise KinematicsError(f'LIN refused {self._where(s)}: {err}') from err
             jump = max(abs(a - b) for a, b in zip(q, seed))
@@ -525,3 +546,44 @@ def cartesian_step(limits: MotionLimits, dt: float,
         goal = make_rows(mat_mul(d, r), (p[0] + dp[0], p[1] + dp[1], p[2] + dp[2]))
     return LinearMotion(limits, dt, start, rows_matrix(goal), tool=tool_m, override=override,
                         linear_speed=speed, angular_speed=angular_speed)
+
+
+#: Goal elbow angles :func:`plan_linear` tries when holding the elbow is not feasible, rad.
+ELBOW_GOAL_STEP = math.radians(10.0)
+
+
+def plan_linear(limits: MotionLimits, dt: float,
+                start: Setpoint | Sequence[float] | FloatArray,
+                goal: Sequence[Sequence[float]] | FloatArray, *,
+                tool: Sequence[Sequence[float]] | FloatArray | None = None,
+                override: float = 1.0) -> LinearMotion:
+    """
+    Plan a LIN, holding the elbow angle if that works, else letting the elbow turn.
+
+    The TCP path is the same either way (the straight segment, slerped orientation); only
+    the redundant elbow differs. When the start's elbow angle cannot be held to the goal
+    (a joint limit on the way), goal elbow angles are tried in steps of
+    :data:`ELBOW_GOAL_STEP`, nearest to the start's first, and the first whole path that
+    validates is returned.
+
+    :raises JointLimitError: no goal elbow angle gives a path within the joint limits (the
+        message is the one for the held elbow)
+    :raises UnreachableError: the segment leaves the reach (no elbow helps)
+    :raises MotionError: see :class:`LinearMotion`
+    """
+    try:
+        return LinearMotion(limits, dt, start, goal, tool=tool, override=override)
+    except JointLimitError as held_error:
+        q0 = start.q if isinstance(start, Setpoint) else start
+        psi0 = elbow_angle(joint_vector(q0, 'start position'))
+        steps = int(math.pi / ELBOW_GOAL_STEP)
+        candidates = sorted((psi0 + k * ELBOW_GOAL_STEP for k in range(-2 * steps, 2 * steps + 1)
+                             if k and abs(psi0 + k * ELBOW_GOAL_STEP) <= math.pi),
+                            key=lambda psi: abs(psi - psi0))
+        for psi1 in candidates:
+            try:
+                return LinearMotion(limits, dt, start, goal, tool=tool, override=override,
+                                    elbow_goal=psi1)
+            except (JointLimitError, MotionError):
+                continue
+        raise held_error

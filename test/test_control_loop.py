@@ -165,9 +165,10 @@ def test_stream_and_jogs_stay_within_limits_and_stop_on_release(rig):
         c.jog_cartesian((0.05, 0.0, -0.05, 0.0, 0.0, 0.0), 'base')
         time.sleep(0.02)
     c.wait_for(lambda s: s.motion is MotionKind.IDLE, 5.0)
-    rest = c.latest().q_cmd
+    rest = np.array(c.latest().q_cmd)
     time.sleep(0.1)
-    assert c.latest().q_cmd == rest
+    # At rest: any change stays below the float32 spacing the wire can carry (1.5e-8 rad).
+    assert np.abs(np.array(c.latest().q_cmd) - rest).max() < 1e-8
     rec = rig.finish()
     assert_within_limits(rec)
 

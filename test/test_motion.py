@@ -11,12 +11,13 @@ Each also runs through a CommandGuard, which must never fire on a motion's outpu
 import math
 
 from lwr4_fri_bridge.errors import JointLimitError, MotionError, UnreachableError
-from lwr4_fri_bridge.kinematics import elbow_angle, forward_kinematics
+from lwr4_fri_bridge.kinematics import elbow_angle, forward_kinematics, inverse_kinematics
 from lwr4_fri_bridge.motion import (cartesian_step, CartesianJog, CommandGuard, joint_step,
                                     JointJog, JointMotion, JointStream, LinearMotion,
-                                    MotionLimits, MotionState, Setpoint, StopMotion,
-                                    stream_violations)
+                                    MotionLimits, MotionState, plan_linear, Setpoint,
+                                    StopMotion, stream_violations)
 from lwr4_fri_bridge.motion_pose import matrix_rotvec, rotvec_matrix
+from lwr4_fri_bridge.pose import matrix_from_kuka
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS, N_JOINTS
 import numpy as np
 import pytest
@@ -479,6 +480,23 @@ def test_lin_is_straight_slerped_and_within_limits():
     assert motion.done
     assert_on_segment(motion, stream)
     assert elbow_angle(stream[-1]) == pytest.approx(motion.elbow, abs=1e-9)
+
+
+def test_plan_linear_turns_the_elbow_when_holding_it_breaks_a_limit():
+    """The thesis's pose 1 -> pose 2 LIN: held elbow refused, free elbow straight and valid."""
+    p1 = matrix_from_kuka([550.0, 120.0, 650.0, 50.0, -10.0, 100.0])
+    p2 = matrix_from_kuka([360.0, 630.0, 465.0, 175.0, 25.0, 150.0])
+    sim_start = [math.radians(v) for v in (0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0)]
+    q1 = inverse_kinematics(p1, sim_start)
+    with pytest.raises(JointLimitError, match='elbow angle held'):
+        LinearMotion(LIMITS, DT, q1, p2)
+    motion = plan_linear(LIMITS, DT, q1, p2)
+    assert motion.elbow_goal != motion.elbow
+    stream = run(motion, 40000)
+    assert motion.done
+    assert_on_segment(motion, stream)
+    assert elbow_angle(stream[-1]) == pytest.approx(motion.elbow_goal, abs=1e-6)
+    assert not stream_violations(stream, DT, LIMITS, quantised=True)
 
 
 def test_lin_with_a_tool_and_an_override_change():

@@ -35,6 +35,7 @@ from lwr4_fri_bridge.fri.krc import KrcCore, SimSnapshot
 from lwr4_fri_bridge.fri.sim_config import (DEFAULT_INITIAL_JOINTS_DEG, parse_host_port,
                                             SimulatorConfig)
 from lwr4_fri_bridge.fri.sim_report import Histogram, Recording
+from lwr4_fri_bridge.realtime import raise_priority
 
 __all__ = ['RobotSimulator', 'SimSnapshot', 'SimulatorConfig', 'main']
 
@@ -369,6 +370,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--initial-joints-deg', type=_finite, nargs=7, default=None,
                    metavar='DEG', help='start pose A1 A2 E1 A3 A4 A5 A6, deg (default '
                    + ' '.join(f'{v:g}' for v in DEFAULT_INITIAL_JOINTS_DEG) + ')')
+    p.add_argument('--realtime-priority', type=int, default=0, metavar='N',
+                   help='SCHED_FIFO priority 1..99 when permitted, 0 for none (default 0: the '
+                   'simulator spins before each deadline, and a spinning real-time process '
+                   'starves the kernel threads that deliver loopback packets)')
     p.add_argument('--quality-hold-s', type=_finite, default=0.2, metavar='S',
                    help='quality must stay >= OK this long before friStart (default 0.2)')
     faults = p.add_argument_group('fault injection')
@@ -444,8 +449,11 @@ def main(argv: list[str] | None = None) -> int:
               f'{err.strerror or err}', file=sys.stderr)
         return 1
     host, port = sim.address
+    if not 0 <= args.realtime_priority <= 99:
+        parser.error(f'--realtime-priority {args.realtime_priority} is outside 0..99')
     print(f'{_PROG}: KRC at {host}:{port} -> remote {config.remote[0]}:{config.remote[1]}, '
-          f'cycle {config.cycle_ms} ms', file=sys.stderr, flush=True)
+          f'cycle {config.cycle_ms} ms, {raise_priority(args.realtime_priority)}',
+          file=sys.stderr, flush=True)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: sim.request_stop())
     # Everything allocated so far lives for the whole run: keep the collector off it.

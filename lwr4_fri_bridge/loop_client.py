@@ -25,6 +25,7 @@ from __future__ import annotations
 from collections import deque
 import itertools
 import math
+import os
 import pickle
 import socket
 import subprocess
@@ -223,6 +224,11 @@ class ProcessTransport:
         """Return the FRI socket's (address, port) in the loop process."""
         return self._address
 
+    @property
+    def pid(self) -> int:
+        """Return the process id of the loop process."""
+        return self._process.pid
+
     def post(self, request: Request) -> None:
         """Send a request to the loop process."""
         data = pickle.dumps(request, pickle.HIGHEST_PROTOCOL)
@@ -297,6 +303,11 @@ class LoopClient:
     def address(self) -> tuple[str, int]:
         """Return the FRI socket's (address, port)."""
         return self._transport.address
+
+    @property
+    def pid(self) -> int:
+        """Return the process id the loop runs in (this one for a thread loop)."""
+        return getattr(self._transport, 'pid', os.getpid())
 
     def latest(self) -> Snapshot | None:
         """Return the newest snapshot (None before the first measurement)."""

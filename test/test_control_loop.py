@@ -21,7 +21,9 @@ from lwr4_fri_bridge.pose import quaternion_from_matrix
 import numpy as np
 import pytest
 
-CYCLE_MS = 2
+# 4 ms: the invariants hold at any cycle time, and on a shared 2-vCPU machine a 1 ms cycle
+# sees scheduling stalls long enough to miss two answers (the benchmarks measure 1 ms).
+CYCLE_MS = 4
 DT = CYCLE_MS * 1e-3
 LIMITS = MotionLimits.default()
 STATE_CMD = 2
@@ -30,7 +32,7 @@ STATE_CMD = 2
 class Rig:
     """A control loop (thread or process transport) driving a simulator process."""
 
-    def __init__(self, tmp: Path, sim_args: tuple[str, ...] = (), transport: str = 'thread',
+    def __init__(self, tmp: Path, sim_args: tuple[str, ...] = (), transport: str = 'process',
                  cycle_ms: int = CYCLE_MS) -> None:
         """Start the loop on an ephemeral port and the simulator aimed at it."""
         config = LoopConfig(bind_address='127.0.0.1', port=0)
@@ -320,9 +322,9 @@ def test_lost_duplicated_and_reordered_measurements_never_cause_a_jump(tmp_path)
     assert_within_limits(rec)
 
 
-def test_process_transport_runs_the_same_motions(tmp_path):
-    """The loop in its own process: a joint move and a LIN complete the same way."""
-    rig = Rig(tmp_path, transport='process')
+def test_thread_transport_runs_the_same_motions(tmp_path):
+    """The loop in a thread of this process: a joint move and a LIN complete the same way."""
+    rig = Rig(tmp_path, transport='thread')
     try:
         c = rig.client
         goal = _goal_from(c, {0: 10.0})

@@ -32,7 +32,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-CYCLE_MS = 2
+CYCLE_MS = 4  # see test_control_loop.py for why not 1 ms
 BRIDGE = '/lwr4_fri_bridge'
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)

@@ -1,0 +1,121 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""Shared pieces of the benchmarks: the simulator process, the echo floor, CPU and tables."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import socket
+import struct
+import subprocess
+import sys
+import time
+
+from lwr4_fri_bridge.fri import protocol
+
+
+def start_simulator(port: int, seconds: float, summary: Path, cycle_ms: int = 1,
+                    extra: tuple[str, ...] = ()) -> subprocess.Popen:
+    """Start the KRC simulator aimed at 127.0.0.1:port for ``seconds``."""
+    return subprocess.Popen([
+        sys.executable, '-m', 'lwr4_fri_bridge.fri.simulator',
+        '--remote', f'127.0.0.1:{port}', '--cycle-ms', str(cycle_ms),
+        '--duration-s', str(seconds), '--summary', str(summary), *extra])
+
+
+def read_summary(sim: subprocess.Popen, summary: Path) -> dict:
+    """Wait for the simulator to end and return its summary."""
+    sim.wait(timeout=60)
+    return json.loads(summary.read_text())
+
+
+def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1) -> dict:
+    """
+    Run the bare UDP echo against the simulator: the floor any remote is compared with.
+
+    A minimal stdlib loop that patches the header of one prebuilt command and sends it back.
+    """
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(('127.0.0.1', 0))
+    sim = start_simulator(sock.getsockname()[1], seconds, summary, cycle_ms)
+    tx = bytearray(protocol.encode_command(protocol.CommandPacket()))
+    rx = bytearray(2048)
+    header = struct.Struct('<4H')
+    seq = 0
+    sock.settimeout(0.2)
+    cpu = CpuMeter(os.getpid())
+    until = time.monotonic() + seconds + 1.0
+    while time.monotonic() < until:
+        try:
+            n, source = sock.recvfrom_into(rx)
+        except socket.timeout:
+            continue
+        if n != protocol.MSR_SIZE:
+            continue
+        seq = (seq + 1) & 0xFFFF
+        header.pack_into(tx, 0, seq, rx[0] | rx[1] << 8, protocol.CMD_SIZE,
+                         protocol.DATAGRAM_ID_CMD)
+        sock.sendto(tx, source)
+    sock.close()
+    result = read_summary(sim, summary)
+    result['cpu_percent'] = cpu.percent()
+    return result
+
+
+class CpuMeter:
+    """CPU use of some processes (user + system) as a percentage of one core."""
+
+    def __init__(self, *pids: int) -> None:
+        """Start measuring ``pids`` now."""
+        self._pids = pids
+        self._start = self._ticks()
+        self._t0 = time.monotonic()
+
+    def _ticks(self) -> int:
+        total = 0
+        for pid in self._pids:
+            try:
+                fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            total += int(fields[11]) + int(fields[12])
+        return total
+
+    def percent(self) -> float:
+        """Return the CPU use since the start, % of one core."""
+        ticks = self._ticks() - self._start
+        return 100.0 * ticks / os.sysconf('SC_CLK_TCK') / (time.monotonic() - self._t0)
+
+
+def percentiles(values: list[float]) -> dict[str, float]:
+    """Return median, p99, p99.9 and max of ``values``."""
+    v = sorted(values)
+    if not v:
+        return {'median': 0.0, 'p99': 0.0, 'p999': 0.0, 'max': 0.0}
+
+    def at(q: float) -> float:
+        return v[min(len(v) - 1, int(q * len(v)))]
+    return {'median': at(0.5), 'p99': at(0.99), 'p999': at(0.999), 'max': v[-1]}
+
+
+HEADER = (f'{"run":34s} {"median":>8s} {"p99":>8s} {"p99.9":>8s} {"max":>8s} '
+          f'{"missed":>7s} {"cycles":>7s} {"cpu%":>6s}')
+
+
+def row(name: str, summary: dict) -> str:
+    """Format the simulator's latency figures of one run (us) with misses and CPU."""
+    lat = summary['latency_us']
+    return (f'{name:34s} {lat["median"]:8.1f} {lat["p99"]:8.1f} {lat["p999"]:8.1f} '
+            f'{lat["max"]:8.1f} {summary["missed"]:7d} {summary["cycles_sent"]:7d} '
+            f'{summary.get("cpu_percent", 0.0):6.1f}')
+
+
+def ratios(name: str, run: dict, floor: dict) -> str:
+    """Format run / floor latency ratios at the median, p99 and p99.9."""
+    parts = []
+    for key in ('median', 'p99', 'p999'):
+        base = floor['latency_us'][key] or float('nan')
+        parts.append(f'{key} {run["latency_us"][key] / base:.2f}')
+    return f'{name} / echo floor: ' + ', '.join(parts)

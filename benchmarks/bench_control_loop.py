@@ -62,12 +62,13 @@ def loop_run(seconds: float, summary: Path, transport: str) -> tuple[dict, dict,
     answer_s: list[float] = []
     client.add_listener(lambda s: answer_s.append(s.answer_time_s))
     sim = start_simulator(client.address[1], seconds, summary)
+    sim_end = time.monotonic() + seconds
     client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)
     pid = client.pid if transport == 'process' else os.getpid()
     cpu = CpuMeter(pid)
     counts: dict[str, int] = {}
-    driver = threading.Thread(target=drive, args=(client, time.monotonic() + seconds - 1.5,
-                                                  counts))
+    # Stop issuing goals a little before the simulator ends (it was started first).
+    driver = threading.Thread(target=drive, args=(client, sim_end - 1.0, counts))
     driver.start()
     driver.join()
     result = read_summary(sim, summary)

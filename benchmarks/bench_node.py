@@ -52,9 +52,9 @@ def loop_alone(seconds: float, summary: Path) -> dict:
     """Run the loop in its own process with joint moves back and forth, no ROS."""
     client = LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0))
     sim = start_simulator(client.address[1], seconds, summary)
+    until = time.monotonic() + seconds - 1.0
     client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)
     cpu = CpuMeter(client.pid)
-    until = time.monotonic() + seconds - 1.5
     k = 0
     while time.monotonic() < until:
         client.move_joints(POSES[k % 2]).wait(max(0.0, until - time.monotonic()))

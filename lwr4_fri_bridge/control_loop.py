@@ -576,7 +576,8 @@ class ControlLoop:
         if self._motion_kind is MotionKind.STOPPING:
             return False
         kind = request.kind
-        return ((kind is RequestKind.MOVE_JOINTS and type(motion) is JointMotion)
+        return ((kind is RequestKind.MOVE_JOINTS and type(motion) is JointMotion
+                 and request.payload[1] is None)
                 or (kind is RequestKind.STREAM_JOINTS and type(motion) is JointStream)
                 or (kind is RequestKind.JOG_JOINTS and type(motion) is JointJog)
                 or (kind is RequestKind.JOG_CARTESIAN and type(motion) is CartesianJog
@@ -588,6 +589,8 @@ class ControlLoop:
             motion.command(request.payload)
         elif kind is RequestKind.JOG_CARTESIAN:
             motion.command(request.payload[0])
+        elif kind is RequestKind.MOVE_JOINTS:
+            motion.set_target(request.payload[0])
         else:
             motion.set_target(request.payload)
         if request.goal_id and request.goal_id != self._goal_id:
@@ -601,7 +604,9 @@ class ControlLoop:
         limits, dt, override = self._limits, self._dt, self._override
         payload = request.payload
         if kind is RequestKind.MOVE_JOINTS:
-            return JointMotion(limits, dt, start, payload, override=override), MotionKind.JOINT
+            goal, speed = payload
+            return (JointMotion(limits, dt, start, goal, override=override, speed=speed),
+                    MotionKind.JOINT)
         if kind is RequestKind.STREAM_JOINTS:
             motion = JointStream(limits, dt, start, override=override,
                                  timeout_s=self.config.stream_timeout_s)

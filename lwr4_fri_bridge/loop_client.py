@@ -39,7 +39,7 @@ from lwr4_fri_bridge.control_loop import ControlLoop, LoopConfig
 from lwr4_fri_bridge.errors import BridgeError, EndpointError, MotionError
 from lwr4_fri_bridge.loop_messages import (GoalStatus, GoalUpdate, LoopState, MotionKind,
                                            Request, RequestKind, Snapshot)
-from lwr4_fri_bridge.motion import MotionLimits, plan_linear, Setpoint
+from lwr4_fri_bridge.motion import cartesian_step, MotionLimits, plan_linear, Setpoint
 from lwr4_fri_bridge.motion_common import check_within
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, N_JOINTS
 from lwr4_fri_bridge.trajectory import plan_trajectory
@@ -343,7 +343,44 @@ class LoopClient:
         :raises JointLimitError: a value outside the joint limits (with the margin)
         """
         goal = self._check_joints(q)
-        return self._post(RequestKind.MOVE_JOINTS, goal)
+        return self._post(RequestKind.MOVE_JOINTS, (goal, None))
+
+    def step_joints(self, increment: object, *, speed: float | None = None) -> MotionHandle:
+        """
+        Step jog: move the joints by ``increment`` (rad) at joint speeds up to ``speed``.
+
+        :param increment: seven increments, rad, FRI order (zeros for joints that stay)
+        :param speed: cap on every joint speed, rad/s (None: the limits)
+        :raises ValueError: malformed increment or speed
+        :raises JointLimitError: the goal lies outside the joint range
+        """
+        inc = _finite_vector(increment, N_JOINTS, 'joint increment')
+        if speed is not None and not (math.isfinite(speed) and speed > 0.0):
+            raise ValueError(f'step speed must be a positive number of rad/s, got {speed!r}')
+        goal = self._check_joints([a + b for a, b in zip(self._seed(), inc)])
+        return self._post(RequestKind.MOVE_JOINTS, (goal, speed))
+
+    def step_cartesian(self, translation_m: object = (0.0, 0.0, 0.0),
+                       rotation_rad: object = (0.0, 0.0, 0.0), *, frame: str = 'base',
+                       speed: float | None = None, tool: str | None = None) -> MotionHandle:
+        """
+        Step jog of the TCP: a straight line by a translation and a rotation vector.
+
+        :param translation_m: TCP displacement, m, in base or tool axes
+        :param rotation_rad: rotation vector about the TCP, rad, in base or tool axes
+        :param frame: ``'base'`` or ``'tool'``
+        :param speed: TCP speed cap, m/s (None: the limits)
+        :raises MotionError: the arm is moving, or the step cannot be done (reason given)
+        """
+        snap = self._snapshot()
+        if snap.motion is not MotionKind.IDLE:
+            raise MotionError(f'a Cartesian step needs the arm at rest; it is executing a '
+                              f'{snap.motion.name.lower()} motion (stop it or wait)')
+        motion = cartesian_step(self._limits, snap.dt, Setpoint.at_rest(self._seed()),
+                                translation_m, rotation_rad, frame=frame,
+                                tool=self._tool_matrix(tool), speed=speed,
+                                override=self._override)
+        return self._post(RequestKind.MOVE_LINEAR, motion)
 
     def move_pose(self, pose: object, *, tool: str | None = None,
                   elbow_angle: float | None = None, with_path: bool = False

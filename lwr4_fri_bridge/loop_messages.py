@@ -78,7 +78,14 @@ class RequestKind(enum.IntEnum):
 
 
 class Request(NamedTuple):
-    """One request to the loop; ``payload`` depends on ``kind``."""
+    """
+    One request to the loop; ``payload`` depends on ``kind``.
+
+    MOVE_JOINTS ``(goal, speed cap or None)``, STREAM_JOINTS and JOG_JOINTS a joint vector,
+    JOG_CARTESIAN ``(twist, frame)``, MOVE_LINEAR a planned ``LinearMotion``,
+    MOVE_TRAJECTORY a ``TrajectoryPlan``, SET_OVERRIDE a float, COMMAND_MODE a bool,
+    SET_TOOL a name, SET_LIMITS a ``MotionLimits``; STOP and SHUTDOWN none.
+    """
 
     kind: RequestKind
     goal_id: int

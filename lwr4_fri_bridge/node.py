@@ -41,6 +41,8 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+#: Frame id of goals given in the world frame (the base sits at ``world_offset`` in it).
+WORLD_FRAME = 'world'
 DEFAULT_JOINT_NAMES = ['lwr_a1_joint', 'lwr_a2_joint', 'lwr_e1_joint', 'lwr_a3_joint',
                        'lwr_a4_joint', 'lwr_a5_joint', 'lwr_a6_joint']
 
@@ -382,9 +384,13 @@ class BridgeNode(Node):
         return str(self.get_parameter('active_tool').value)
 
     def _goal_matrix(self, msg: PoseStamped):
+        """Return a goal pose in the base frame; ``world`` goals go through world_offset."""
         frame = msg.header.frame_id
+        if frame == WORLD_FRAME:
+            return self._tools.to_base(matrix_from_pose(msg.pose))
         if frame not in ('', self._base_frame):
-            raise ValueError(f'unknown goal frame {frame!r}: use "" or {self._base_frame!r}')
+            raise ValueError(f'unknown goal frame {frame!r}: use "" or {self._base_frame!r} '
+                             f'(base) or {WORLD_FRAME!r} (world_offset applies)')
         return matrix_from_pose(msg.pose)
 
     # -- services ---------------------------------------------------------------------------

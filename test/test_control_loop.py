@@ -224,6 +224,29 @@ def _slerp(a, b, s):
     return (math.sin((1 - s) * omega) * a + math.sin(s * omega) * b) / math.sin(omega)
 
 
+def test_step_jogs_move_by_the_increment(rig):
+    """A joint step moves by its increment at the capped speed; a Cartesian step is a LIN."""
+    c = rig.client
+    q0 = np.array(c.latest().q_krc_cmd)
+    inc = np.radians([5.0, 0, 0, -3.0, 0, 0, 0])
+    handle = c.step_joints(inc, speed=0.2)
+    assert handle.wait(20) is GoalStatus.SUCCEEDED, handle.reason
+    q1 = np.array(c.latest().q_cmd)
+    np.testing.assert_allclose(q1, q0 + inc, atol=1e-9)
+    start = forward_kinematics(q1)
+    handle = c.step_cartesian((0.0, 0.0, -0.03), frame='base')
+    assert handle.wait(20) is GoalStatus.SUCCEEDED, handle.reason
+    moved = forward_kinematics(c.latest().q_cmd)[:3, 3] - start[:3, 3]
+    np.testing.assert_allclose(moved, (0.0, 0.0, -0.03), atol=1e-6)
+    rec = rig.finish()
+    q = rec['cmd_jnt_pos'].astype(np.float64)
+    step_end = int(np.argmax(np.abs(q - q1).max(axis=1) < 1e-6))
+    assert step_end > 0
+    speeds = np.abs(np.diff(q[:step_end + 1], axis=0)) / DT
+    assert speeds.max() < 0.2 * 1.001 + 1e-4, speeds.max()
+    assert_within_limits(rec)
+
+
 def test_refused_goals_move_nothing(rig):
     """Out-of-limit, unreachable, malformed and impossible goals raise and nothing moves."""
     c = rig.client

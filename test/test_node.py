@@ -269,6 +269,16 @@ def test_cartesian_goal_topic(bridge):
     assert bridge.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
     np.testing.assert_allclose(forward_kinematics(bridge.joints())[:3, 3], pose[:3, 3],
                                atol=1e-6)
+    # The same goal given in the world frame (world_offset is zero in the default config).
+    pose[2, 3] += 0.02
+    stamp = time.time_ns()
+    msg.header.stamp = time_from_ns(stamp)
+    msg.header.frame_id = 'world'
+    msg.pose.position.z = pose[2, 3]
+    bridge.pubs['cartesian'].publish(msg)
+    assert bridge.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
+    np.testing.assert_allclose(forward_kinematics(bridge.joints())[:3, 3], pose[:3, 3],
+                               atol=1e-6)
 
 
 def test_bad_input_is_refused_with_a_reason_and_moves_nothing(bridge):

@@ -54,9 +54,10 @@ def drive(client: LoopClient, until: float, counts: dict[str, int]) -> None:
         k += 1
 
 
-def loop_run(seconds: float, summary: Path, transport: str) -> tuple[dict, dict, dict]:
+def loop_run(seconds: float, summary: Path, transport: str,
+             priority: int) -> tuple[dict, dict, dict]:
     """Run the loop with motions; return the sim summary, cycle times and goal counts."""
-    config = LoopConfig(bind_address='127.0.0.1', port=0)
+    config = LoopConfig(bind_address='127.0.0.1', port=0, realtime_priority=priority)
     client = (LoopClient.in_process(config) if transport == 'process'
               else LoopClient.in_thread(config))
     answer_s: list[float] = []
@@ -82,12 +83,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0, help='length of each run, s')
     parser.add_argument('--transport', choices=('process', 'thread'), default='process')
+    parser.add_argument('--rt-priority', type=int, default=LoopConfig.realtime_priority,
+                        help='SCHED_FIFO priority of the loop process (0: normal)')
     args = parser.parse_args()
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}; '
-          f'{args.seconds:.0f} s each at 1 ms; loop transport: {args.transport}')
+          f'{args.seconds:.0f} s each at 1 ms; loop transport: {args.transport}, '
+          f'real-time priority {args.rt_priority}')
     with tempfile.TemporaryDirectory() as tmp:
         floor = echo_floor(args.seconds, Path(tmp) / 'echo.json')
-        loop, cycle, counts = loop_run(args.seconds, Path(tmp) / 'loop.json', args.transport)
+        loop, cycle, counts = loop_run(args.seconds, Path(tmp) / 'loop.json', args.transport,
+                                       args.rt_priority)
     print('answer latency as the simulator measures it (us):')
     print(HEADER)
     print(row('echo floor', floor))

@@ -77,7 +77,8 @@ class BridgeNode(Node):
             tools={name: _rows(self._tools.tool_transform(name))
                    for name in self._tools.tool_names},
             active_tool=self._tools.active_tool,
-            jog_timeout_s=float(p('jog_timeout_s').value))
+            jog_timeout_s=float(p('jog_timeout_s').value),
+            realtime_priority=int(p('loop_realtime_priority').value))
         if p('loop_in_process').value:
             self._client = LoopClient.in_process(config)
         else:
@@ -136,6 +137,8 @@ class BridgeNode(Node):
                                _descriptor('a goal waits this long for command mode, s', ro))
         self.declare_parameter('loop_in_process', True,
                                _descriptor('run the 1 kHz loop in its own process', ro))
+        self.declare_parameter('loop_realtime_priority', LoopConfig.realtime_priority,
+                               _descriptor('SCHED_FIFO priority of the loop process, 0 none', ro))
 
     def _read_tools(self) -> ToolConfig:
         p = self.get_parameter

@@ -74,6 +74,10 @@ class LoopConfig:
     :param stream_timeout_s: a streamed target older than this is treated as ended, s
     :param realtime_priority: SCHED_FIFO priority (1..99) the loop process asks for, 0 for
         none; without the permission (root or CAP_SYS_NICE) it runs at normal priority
+    :param early_answer: in command mode, compute the next command right after an answer
+        and let the endpoint send it the moment the next measurement arrives (if that one is
+        in order, in command mode, drives on; otherwise the cycle runs as usual). Requests
+        then take effect one cycle later; the stream is the same.
     :param manage_gc: take the cyclic garbage collector out of the cycle: automatic
         collection off, the young generation collected right after an answer every
         ``GC_YOUNG_EVERY`` cycles, full collections only outside command mode. A full
@@ -94,6 +98,7 @@ class LoopConfig:
     jog_timeout_s: float = 0.1
     stream_timeout_s: float = 0.1
     realtime_priority: int = 20
+    early_answer: bool = True
     manage_gc: bool = False
 
     def __post_init__(self) -> None:
@@ -184,6 +189,9 @@ class ControlLoop:
         self._rx_period_s = 0.0
         self._lost_seen = 0
         self._leave_after_stop = False
+        self._armed: tuple[float, ...] | None = None
+        # Goal updates found while preparing the next command wait until it is sent.
+        self._held_updates: list[GoalUpdate] | None = None
 
     # -- public, thread-safe -----------------------------------------------------------
     @property
@@ -256,24 +264,55 @@ class ControlLoop:
         finally:
             if self.config.manage_gc:
                 gc.enable()
+            self._flush_held()
             self._state = LoopState.STOPPED
             self._fail_all('the control loop stopped')
 
     # -- one cycle ----------------------------------------------------------------------
     def _cycle_once(self, msr: MeasurementPacket) -> None:
-        rx_ns = self._endpoint.last_receive_ns
-        self._set_dt(msr)
-        steps = 1 + min(self._endpoint.stats.lost - self._lost_seen, _MAX_CATCH_UP_STEPS)
-        self._lost_seen = self._endpoint.stats.lost
-        if self._inbox:
-            self._drain_inbox()
-        q = self._decide(msr, steps)
-        self._endpoint.answer(q)
-        sent_ns = time.perf_counter_ns()
-        self._q_sent = q
+        endpoint = self._endpoint
+        rx_ns = endpoint.last_receive_ns
+        armed, self._armed = self._armed, None
+        if armed is not None and endpoint.answered_early:
+            # The endpoint sent the command prepared last cycle as the measurement arrived.
+            sent_ns = endpoint.last_answer_ns
+            self._q_sent = armed
+            self._lost_seen = endpoint.stats.lost
+            if self._inbox:
+                self._drain_inbox()
+        else:
+            self._set_dt(msr)
+            steps = 1 + min(endpoint.stats.lost - self._lost_seen, _MAX_CATCH_UP_STEPS)
+            self._lost_seen = endpoint.stats.lost
+            if self._inbox:
+                self._drain_inbox()
+            q = self._decide(msr, steps, armed)
+            endpoint.answer(q)
+            sent_ns = time.perf_counter_ns()
+            self._q_sent = q
+        self._flush_held()
         self._publish(msr, rx_ns, sent_ns)
+        if self.config.early_answer and self._state is LoopState.COMMAND:
+            self._prepare_next()
         if self.config.manage_gc:
             self._collect_garbage()
+
+    def _flush_held(self) -> None:
+        held, self._held_updates = self._held_updates, None
+        for update in held or ():
+            self._outlet(update)
+
+    def _prepare_next(self) -> None:
+        """
+        Step motion and guard once now and arm the endpoint with the result.
+
+        A goal that this step completes is reported only once the step has been sent.
+        """
+        self._held_updates = []
+        q = self._command_step(1)
+        if self._state is LoopState.COMMAND:
+            self._armed = q
+            self._endpoint.arm_answer(q)
 
     def _collect_garbage(self) -> None:
         """Young generation now and then; everything only while the KRC is not commanded."""
@@ -296,14 +335,23 @@ class ControlLoop:
             if self._setpoint is not None:
                 self._guard.reset(self._setpoint.q)
 
-    def _decide(self, msr: MeasurementPacket, steps: int) -> tuple[float, ...]:
-        """Run the state machine and return the joint command for this measurement."""
+    def _decide(self, msr: MeasurementPacket, steps: int,
+                armed: tuple[float, ...] | None = None) -> tuple[float, ...]:
+        """
+        Run the state machine and return the joint command for this measurement.
+
+        ``armed`` is the command prepared for this cycle that the endpoint did not send
+        early (a lost measurement, a change of state): motion and guard already made that
+        step, so it counts as the first of ``steps``.
+        """
         mirror = must_mirror(msr)
         state = self._state
         phase = msr.krl_int[handshake.PHASE_INDEX - 1]
         if state is LoopState.COMMAND:
             if mirror:
                 return self._on_fallback(msr)
+            if armed is not None:
+                return armed if steps <= 1 else self._command_step(steps - 1)
             return self._command_step(steps)
         if state is LoopState.WAITING:
             state = self._state = LoopState.MONITOR
@@ -437,6 +485,9 @@ class ControlLoop:
 
     def _on_link_timeout(self) -> None:
         self._timeouts += 1
+        self._armed = None
+        self._endpoint.disarm()
+        self._flush_held()
         if self._state in (LoopState.COMMAND, LoopState.REQUESTING):
             self._fail_all(f'no measurement from the KRC for '
                            f'{self.config.link_timeout_s * 1e3:.0f} ms')
@@ -451,6 +502,8 @@ class ControlLoop:
     def _on_cycle_error(self, msr: MeasurementPacket, err: Exception) -> None:
         """Never die silently: hold the KRC's command, report the fault, keep answering."""
         self._fault = f'internal error in the control loop: {type(err).__name__}: {err}'
+        self._armed = None
+        self._endpoint.disarm()
         self._motion = None
         self._motion_kind = MotionKind.IDLE
         self._fail_all(self._fault)
@@ -651,7 +704,11 @@ class ControlLoop:
     # -- goal bookkeeping -----------------------------------------------------------------
     def _report(self, goal_id: int, status: GoalStatus, reason: str) -> None:
         if goal_id:
-            self._outlet(GoalUpdate(goal_id, status, reason))
+            update = GoalUpdate(goal_id, status, reason)
+            if self._held_updates is not None:
+                self._held_updates.append(update)
+            else:
+                self._outlet(update)
 
     def _end_goal(self, status: GoalStatus, reason: str) -> None:
         goal_id, self._goal_id = self._goal_id, 0

@@ -256,3 +256,24 @@ def test_answer_refuses_bad_joint_vectors(endpoint, krc):
         with pytest.raises(ValueError, match='7 finite values'):
             endpoint.answer(bad)
     assert endpoint.stats.sent == 0
+
+
+def test_an_armed_answer_goes_out_on_arrival_only_for_the_next_command_mode_measurement(
+        endpoint, krc):
+    """arm_answer: sent on arrival for seq+1 in CMD with drives on; else left to the caller."""
+    cmd_state = {'state': 2, 'power': p.POWER_ALL_ON}
+    _exchange(endpoint, krc, 10)
+    endpoint.arm_answer((0.25,) * 7)
+    krc.send(11, **cmd_state)
+    assert endpoint.recv(TIMEOUT_S).send_seq_count == 11 and endpoint.answered_early
+    early = krc.answer()
+    assert early.refl_seq_count == 11 and early.jnt_pos == (0.25,) * 7
+    for seq, fields in ((13, cmd_state), (14, {'state': 1, 'power': p.POWER_ALL_ON}),
+                        (15, {'state': 2, 'power': 0})):
+        endpoint.arm_answer((0.5,) * 7)
+        krc.send(seq, **fields)
+        assert endpoint.recv(TIMEOUT_S).send_seq_count == seq
+        assert not endpoint.answered_early
+        endpoint.answer((0.0,) * 7)
+        assert krc.answer().jnt_pos == (0.0,) * 7
+    assert endpoint.stats.sent == 5

@@ -48,6 +48,10 @@ _OFFSETS = protocol.field_offsets(protocol.CMD_FIELDS)
 _JNT_POS_OFFSET = _OFFSETS['cmd.jntPos'][0]
 _KRL_OFFSET = _OFFSETS['krl.realData'][0]
 _FLAGS_OFFSET = _OFFSETS['cmd.cmdFlags'][0]
+_U16_LE = struct.Struct('<H')
+_MSR_OFFSETS = protocol.field_offsets(protocol.MSR_FIELDS)
+_STATE_OFFSET = _MSR_OFFSETS['intf.state'][0]
+_POWER_OFFSET = _MSR_OFFSETS['robot.power'][0]
 
 
 class SeqEvent(enum.Enum):
@@ -175,6 +179,11 @@ class FriEndpoint:
         self.last_receive_ns = 0
         #: The sequence event of the last accepted measurement.
         self.last_event = SeqEvent.FIRST
+        #: True if the last accepted measurement was answered on arrival by the armed command.
+        self.answered_early = False
+        #: ``time.perf_counter_ns()`` right after the last early answer was sent.
+        self.last_answer_ns = 0
+        self._armed_for: int | None = None
 
     # -- properties ---------------------------------------------------------------
     @property
@@ -260,13 +269,61 @@ class FriEndpoint:
             if remaining == 0.0:
                 return None
 
+    def arm_answer(self, jnt_pos: tuple[float, ...] | list[float]) -> None:
+        """
+        Prepare the answer to the next measurement, sent the moment it arrives.
+
+        It goes out only if that measurement is the next in order from the same KRC, in
+        command mode with the drives on; otherwise nothing is sent early and the caller
+        answers as usual. Either way the arming is used up by the next measurement.
+
+        :param jnt_pos: seven joint angles, rad, FRI order
+        :raises ValueError: not seven finite values
+        """
+        total = sum(jnt_pos)
+        if len(jnt_pos) != protocol.N_JNT or total - total != 0.0:
+            raise ValueError(f'a joint command needs {protocol.N_JNT} finite values, '
+                             f'got {tuple(jnt_pos)!r}')
+        if self._last_msr is None:
+            return
+        _JNT_POS_LE.pack_into(self._tx, _JNT_POS_OFFSET, *jnt_pos)
+        self._armed_for = (self._last_msr.send_seq_count + 1) & 0xFFFF
+
+    def disarm(self) -> None:
+        """Drop a prepared answer."""
+        self._armed_for = None
+
+    def _answer_on_arrival(self, n: int, source: tuple[str, int]) -> bool:
+        """Send the armed command if this datagram is the measurement it was armed for."""
+        armed_for, self._armed_for = self._armed_for, None
+        rx = self._rx
+        if n != protocol.MSR_SIZE or source != self._peer:
+            return False
+        seq, _, size, dgram_id = _HEADER_LE.unpack_from(rx)
+        if (seq != armed_for or size != protocol.MSR_SIZE
+                or dgram_id != protocol.DATAGRAM_ID_MSR
+                or _U16_LE.unpack_from(rx, _STATE_OFFSET)[0] != protocol.STATE_CMD
+                or not _U16_LE.unpack_from(rx, _POWER_OFFSET)[0]):
+            return False
+        own = (self._own_seq + 1) & 0xFFFF
+        _HEADER_LE.pack_into(self._tx, 0, own, seq, protocol.CMD_SIZE, protocol.DATAGRAM_ID_CMD)
+        try:
+            self._sock.sendto(self._tx, source)
+        except OSError as err:
+            raise EndpointError(f'sending to the KRC at {source} failed: {err}') from err
+        self._own_seq = own
+        self.stats.sent += 1
+        self.last_answer_ns = time.perf_counter_ns()
+        return True
+
     def _accept(self, n: int, source: tuple[str, int]) -> MeasurementPacket | None:
+        now_ns = time.perf_counter_ns()
         stats = self.stats
         stats.datagrams += 1
+        early = self._armed_for is not None and self._answer_on_arrival(n, source)
         if self._krc_ip is not None and source[0] != self._krc_ip:
             stats.foreign += 1
             return None
-        now_ns = time.perf_counter_ns()
         new_peer = source != self._peer
         if new_peer and self._peer is not None and \
                 now_ns - self.last_receive_ns < self._peer_timeout_ns:
@@ -292,6 +349,7 @@ class FriEndpoint:
         stats.accepted += 1
         self.last_receive_ns = now_ns
         self.last_event = event
+        self.answered_early = early
         self._peer = source
         self._last_msr = msr
         return msr

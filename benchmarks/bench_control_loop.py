@@ -54,8 +54,15 @@ def drive(client: LoopClient, until: float, counts: dict[str, int]) -> None:
         k += 1
 
 
-def loop_run(seconds: float, summary: Path, transport: str,
-             priority: int) -> tuple[dict, dict, dict]:
+def hold(client: LoopClient, until: float, counts: dict[str, int]) -> None:
+    """Enter command mode and hold still until ``until``: the loop's cost without motion."""
+    counts['command mode'] = int(client.request_command_mode(True).wait(5.0).value)
+    while time.monotonic() < until:
+        time.sleep(0.05)
+
+
+def loop_run(seconds: float, summary: Path, transport: str, priority: int,
+             motions: bool = True) -> tuple[dict, dict, dict]:
     """Run the loop with motions; return the sim summary, cycle times and goal counts."""
     config = LoopConfig(bind_address='127.0.0.1', port=0, realtime_priority=priority)
     client = (LoopClient.in_process(config) if transport == 'process'
@@ -69,7 +76,8 @@ def loop_run(seconds: float, summary: Path, transport: str,
     cpu = CpuMeter(pid)
     counts: dict[str, int] = {}
     # Stop issuing goals a little before the simulator ends (it was started first).
-    driver = threading.Thread(target=drive, args=(client, sim_end - 1.0, counts))
+    driver = threading.Thread(target=drive if motions else hold,
+                              args=(client, sim_end - 1.0, counts))
     driver.start()
     driver.join()
     result = read_summary(sim, summary)
@@ -85,6 +93,8 @@ def main() -> None:
     parser.add_argument('--transport', choices=('process', 'thread'), default='process')
     parser.add_argument('--rt-priority', type=int, default=LoopConfig.realtime_priority,
                         help='SCHED_FIFO priority of the loop process (0: normal)')
+    parser.add_argument('--hold', action='store_true',
+                        help='also run the loop in command mode holding still (no motion)')
     args = parser.parse_args()
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}; '
           f'{args.seconds:.0f} s each at 1 ms; loop transport: {args.transport}, '
@@ -93,11 +103,21 @@ def main() -> None:
         floor = echo_floor(args.seconds, Path(tmp) / 'echo.json')
         loop, cycle, counts = loop_run(args.seconds, Path(tmp) / 'loop.json', args.transport,
                                        args.rt_priority)
+        still = None
+        if args.hold:
+            still, still_cycle, _ = loop_run(args.seconds, Path(tmp) / 'hold.json',
+                                             args.transport, args.rt_priority, motions=False)
     print('answer latency as the simulator measures it (us):')
     print(HEADER)
     print(row('echo floor', floor))
     print(row(f'control loop ({args.transport}) + motions', loop))
+    if still is not None:
+        print(row(f'control loop ({args.transport}), holding', still))
     print(ratios('control loop', loop, floor))
+    if still is not None:
+        print(ratios('control loop holding', still, floor))
+        print('holding: loop cycle computation (us): ' + ', '.join(
+            f'{k} {v:.1f}' for k, v in still_cycle.items()))
     print('loop cycle computation, receipt -> answer sent (us): ' + ', '.join(
         f'{k} {v:.1f}' for k, v in cycle.items()))
     print(f'goals: {counts}; command-mode sessions: {loop["sessions"]}')

@@ -290,8 +290,9 @@ class ControlLoop:
             endpoint.answer(q)
             sent_ns = time.perf_counter_ns()
             self._q_sent = q
-        self._flush_held()
+        # The snapshot of what was sent goes out before the goal updates that step made.
         self._publish(msr, rx_ns, sent_ns)
+        self._flush_held()
         if self.config.early_answer and self._state is LoopState.COMMAND:
             self._prepare_next()
         if self.config.manage_gc:

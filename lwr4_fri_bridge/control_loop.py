@@ -44,6 +44,7 @@ from lwr4_fri_bridge.loop_messages import (GoalStatus, GoalUpdate, LoopState, Mo
                                            Request, RequestKind, Snapshot)
 from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointMotion,
                                     JointStream, MotionLimits, Setpoint)
+from lwr4_fri_bridge.motion_common import check_planned_start
 from lwr4_fri_bridge.robot_types import FriQuality, N_JOINTS
 
 Outlet = Callable[[object], None]
@@ -122,15 +123,6 @@ class LoopConfig:
 _NEEDS_REST = (RequestKind.MOVE_LINEAR, RequestKind.JOG_CARTESIAN, RequestKind.MOVE_TRAJECTORY)
 
 
-def _check_planned_start(planned: Setpoint, start: Setpoint, what: str) -> None:
-    gap = max(abs(a - b) for a, b in zip(planned.q, start.q))
-    speed = max(abs(v) for v in start.v)
-    if gap > 1e-6 or speed > 1e-9:
-        raise MotionError(f'{what} was planned from a position the arm has left '
-                          f'({math.degrees(gap):.3f} deg away, moving at {speed:.3f} rad/s); '
-                          'plan it again')
-
-
 def _reason_text(msr: MeasurementPacket) -> str:
     if msr.power == 0:
         return 'the drives were switched off'
@@ -188,6 +180,7 @@ class ControlLoop:
         self._last_rx_ns = 0
         self._rx_period_s = 0.0
         self._lost_seen = 0
+        self._velocity_alpha = 0.0
         self._leave_after_stop = False
         self._armed: tuple[float, ...] | None = None
         # Goal updates found while preparing the next command wait until it is sent.
@@ -330,6 +323,9 @@ class ControlLoop:
         if dt != self._dt:
             # A new FRI cycle time only comes with a new friOpen: start over in monitor mode.
             self._dt = dt
+            # First-order low-pass of the joint velocity estimate at this cycle time.
+            self._velocity_alpha = 1.0 - math.exp(
+                -2.0 * math.pi * self.config.velocity_cutoff_hz * dt)
             self._guard = CommandGuard(self._limits, dt)
             self._motion = None
             self._motion_kind = MotionKind.IDLE
@@ -678,7 +674,8 @@ class ControlLoop:
             motion.command(twist)
             return motion, MotionKind.JOG_CARTESIAN
         if kind is RequestKind.MOVE_LINEAR:
-            _check_planned_start(payload.setpoint, start, 'LIN')
+            check_planned_start(payload.setpoint.q, start, 'LIN', position_tol=1e-6,
+                                speed_tol=1e-9)
             if payload.dt != dt:
                 raise MotionError(f'LIN was planned for a {payload.dt * 1e3:g} ms cycle; the '
                                   f'FRI cycle is {dt * 1e3:g} ms')
@@ -734,7 +731,7 @@ class ControlLoop:
         self._last_rx_ns = rx_ns
         q_prev = self._q_prev
         if q_prev is not None:
-            alpha = 1.0 - math.exp(-2.0 * math.pi * self.config.velocity_cutoff_hz * dt)
+            alpha = self._velocity_alpha
             qd = self._qd
             for i in range(N_JOINTS):
                 qd[i] += alpha * ((q[i] - q_prev[i]) / dt - qd[i])

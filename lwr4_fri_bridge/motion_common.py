@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import JointLimitError
+from .errors import JointLimitError, MotionError
 from .robot_types import FloatArray, JOINT_NAMES_FRI, JointLimits, LWR4_LIMITS, N_JOINTS
 
 #: Shortest and longest FRI cycle the motions accept, s.
@@ -304,6 +304,28 @@ def check_within(q: Sequence[float], lower: Sequence[float], upper: Sequence[flo
                 f'{what}: joint {JOINT_NAMES_FRI[i]} at {math.degrees(x):.2f} deg is outside '
                 f'[{math.degrees(lo):.2f}, {math.degrees(hi):.2f}] deg (limit minus margin) '
                 f'by {math.degrees(excess):.3f} deg', joint=i, excess_rad=excess)
+
+
+def check_planned_start(planned_q: Sequence[float], start: Setpoint, what: str, *,
+                        position_tol: float, speed_tol: float) -> None:
+    """
+    Raise MotionError unless ``start`` is at ``planned_q`` and at rest (within tolerances).
+
+    Motions planned outside the loop (a LIN, a trajectory) must begin where they were
+    planned from; the loop checks that against its current setpoint.
+
+    :param planned_q: the joint position the motion was planned from, rad
+    :param start: the loop's current setpoint
+    :param what: the motion's name, for the message
+    :param position_tol: largest joint difference accepted, rad
+    :param speed_tol: largest joint speed accepted, rad/s
+    """
+    gap = max(abs(a - b) for a, b in zip(planned_q, start.q))
+    speed = max(abs(v) for v in start.v)
+    if gap > position_tol or speed > speed_tol:
+        raise MotionError(f'{what} was planned from a position the arm has left '
+                          f'({math.degrees(gap):.3f} deg away, moving at {speed:.3f} rad/s); '
+                          'plan it again')
 
 
 def stop_extent(v: float, a: float, a_max: float, j_max: float) -> tuple[float, float]:

@@ -26,7 +26,7 @@ from typing import Sequence
 
 from lwr4_fri_bridge.errors import MotionError
 from lwr4_fri_bridge.motion import MotionLimits, Setpoint, StopMotion
-from lwr4_fri_bridge.motion_common import check_within
+from lwr4_fri_bridge.motion_common import check_planned_start, check_within
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, N_JOINTS
 import numpy as np
 
@@ -221,11 +221,8 @@ class TrajectoryExecutor:
 
         :raises MotionError: the arm moved since the trajectory was planned
         """
-        gap = max(abs(a - b) for a, b in zip(setpoint.q, self._plan.q_start))
-        speed = max(abs(v) for v in setpoint.v)
-        if gap > START_TOLERANCE_RAD or speed > 1e-6:
-            raise MotionError(f'the arm moved since the trajectory was planned '
-                              f'({math.degrees(gap):.2f} deg, {speed:.3f} rad/s)')
+        check_planned_start(self._plan.q_start, setpoint, 'the trajectory',
+                            position_tol=START_TOLERANCE_RAD, speed_tol=1e-6)
 
     def set_override(self, override: float) -> None:
         """Ignore: the override was applied when planning (see the module docstring)."""

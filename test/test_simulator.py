@@ -477,3 +477,36 @@ def test_run_for_with_nobody_answering():
     assert summary['answered'] == 0
     assert summary['final_quality'] == 'UNACCEPTABLE'
     assert summary['transitions'][-1]['phase'] == 'CLOSING'
+
+
+def test_commands_are_timed_at_their_arrival_not_when_the_simulator_reads_them():
+    """A datagram read 50 ms after it arrived counts from its arrival (kernel timestamp)."""
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sender.bind(('127.0.0.1', 0))
+    sim = RobotSimulator(SimulatorConfig(remote=sender.getsockname(), cycle_ms=10))
+    try:
+        assert sim.kernel_timestamps
+        sender.sendto(protocol.encode_command(protocol.CommandPacket()), sim.address)
+        time.sleep(0.05)
+        sim._drain()  # what the cycle does; here 50 ms after the command arrived
+        summary = sim.summary()
+    finally:
+        sim.stop()
+        sender.close()
+    delay = summary['loop']['read_delay_us']
+    assert delay['count'] == 1 and 45_000 <= delay['max'] < 1_000_000, delay
+    assert summary['loop']['kernel_timestamps'] is True
+
+
+def test_latency_includes_the_remote_own_delay(endpoint):
+    """A remote that answers 2 ms after each measurement shows 2..3 ms of latency."""
+    config = SimulatorConfig(remote=endpoint.address, cycle_ms=5)
+    with RobotSimulator(config) as sim:
+        deadline = time.monotonic() + 0.5
+        while time.monotonic() < deadline:
+            msr = endpoint.recv(RECV_TIMEOUT_S)
+            assert msr is not None
+            time.sleep(0.002)
+            endpoint.answer(mirror_joint_position(msr))
+    latency = sim.summary()['latency_us']
+    assert latency['count'] >= 50 and 2000 <= latency['median'] < 3000, latency

@@ -11,7 +11,8 @@ Rules it implements (spec sections 3.3-3.6; the inferred ones as chosen in
 ``msg_docs/krl_handshake.md``):
 
 * **Answers.** Measurement ``n`` is answered if a command with ``reflSeqCount == n``
-  arrives before measurement ``n + 1`` is sent; latency is the time between the two.
+  arrives before measurement ``n + 1`` is sent; latency is the time between the send of
+  ``n`` and the arrival of that command (the receipt time passed to :meth:`receive`).
   Later answers count as *late* (the cycle is missed). Commands from a source other than
   the configured remote, garbage, duplicated and stale (older ``sendSeqCount``) commands
   are dropped and counted. ``$FRI_FRM_*`` take the values of the newest command.
@@ -199,7 +200,7 @@ class KrcCore:
         """
         Handle one datagram that reached the KRC's port.
 
-        :param t_ns: receipt time, ns (same clock as :meth:`step`)
+        :param t_ns: arrival time, ns (same clock as :meth:`step`)
         :param data: the datagram
         :param source: the sender's (address, port)
         :return: what the KRC made of it

@@ -6,11 +6,15 @@
 :class:`RobotSimulator` owns the UDP socket and the timing; everything a cycle decides is
 in :class:`~lwr4_fri_bridge.fri.krc.KrcCore` (no sockets). Measurements go out on absolute
 deadlines, ``next_ns += period_ns``: the loop sleeps in ``select`` (microsecond timeouts,
-waking for every command so its receipt time is exact) until ``spin_us`` before the
-deadline, then busy-polls the socket. If a measurement went out so late that the next
-deadline is less than half a cycle away, that deadline is skipped (counted as an overrun)
-rather than squeezing the remote's answer window or bursting; the grid of deadlines never
-drifts.
+waking for every command) until ``spin_us`` before the deadline, then busy-polls the
+socket. If a measurement went out so late that the next deadline is less than half a
+cycle away, that deadline is skipped (counted as an overrun) rather than squeezing the
+remote's answer window or bursting; the grid of deadlines never drifts.
+
+Commands are timed at their arrival: the kernel stamps each datagram as it reaches the
+socket (``SO_TIMESTAMPNS``), so the simulator's own wake-up and scheduling delays (a real
+KRC is a dedicated controller) do not count against the remote; how late the simulator
+read them is kept apart (``read_delay_us`` in the summary).
 
 Command line and fault options: ``msg_docs/simulator.md``; handshake: ``msg_docs/
 krl_handshake.md``. Run it as ``lwr4_fri_sim`` or ``python -m lwr4_fri_bridge.fri.simulator``.
@@ -25,6 +29,7 @@ import math
 import select
 import signal
 import socket
+import struct
 import sys
 import threading
 import time
@@ -40,6 +45,11 @@ from lwr4_fri_bridge.realtime import raise_priority
 __all__ = ['RobotSimulator', 'SimSnapshot', 'SimulatorConfig', 'main']
 
 _RX_SIZE = 2048
+#: Linux ``SO_TIMESTAMPNS`` (also the control message type): the kernel's arrival time of
+#: each datagram, CLOCK_REALTIME, as a ``struct timespec``.
+_SO_TIMESTAMPNS = 35
+_TIMESPEC = struct.Struct('@qq')
+_ANCILLARY_SPACE = socket.CMSG_SPACE(_TIMESPEC.size)
 _PROG = 'lwr4_fri_sim'
 
 
@@ -66,7 +76,9 @@ class RobotSimulator:
             sock.close()
             raise
         self._sock = sock
+        self.kernel_timestamps = _enable_timestamps(sock)
         self._rx = bytearray(_RX_SIZE)
+        self._rx_buffers = [self._rx]
         self._rx_view = memoryview(self._rx)
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -76,6 +88,7 @@ class RobotSimulator:
         self._t0_ns = 0
         self.cycle_cost = Histogram()
         self.wake_lateness = Histogram()
+        self.read_delay = Histogram()
         self.loop_counters = {'overruns': 0, 'dropped_cmd': 0, 'send_errors': 0,
                               'receive_errors': 0}
         self.error: BaseException | None = None
@@ -179,6 +192,7 @@ class RobotSimulator:
         perf_ns = time.perf_counter_ns
         while not self._stop.is_set() and (end_ns is None or next_ns < end_ns):
             self._wait_until(next_ns)
+            self._drain()  # an answer that arrived in time counts, however late we woke
             now = perf_ns()
             self.wake_lateness.add((now - next_ns) * 1e-9)
             with self._lock:
@@ -237,19 +251,23 @@ class RobotSimulator:
                 self._drain()
 
     def _drain(self) -> None:
-        """Read every datagram waiting on the socket."""
-        sock, core, rx, view = self._sock, self._core, self._rx, self._rx_view
+        """Read every datagram waiting on the socket; each is timed at its arrival."""
+        sock, core, buffers, view = self._sock, self._core, self._rx_buffers, self._rx_view
         injector = self._injector
+        perf_ns = time.perf_counter_ns
+        realtime_offset_ns = time.time_ns() - perf_ns()
         while True:
             try:
-                n, source = sock.recvfrom_into(rx)
+                n, ancillary, _, source = sock.recvmsg_into(buffers, _ANCILLARY_SPACE)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:
                 # E.g. ICMP port unreachable while the remote is not listening yet.
                 self.loop_counters['receive_errors'] += 1
                 return
-            now = time.perf_counter_ns()
+            read_ns = perf_ns()
+            now = _arrival_ns(ancillary, realtime_offset_ns, read_ns)
+            self.read_delay.add((read_ns - now) * 1e-9)
             if (source[0], source[1]) == self._remote and injector.drop_command(
                     (now - self._t0_ns) * 1e-9):
                 self.loop_counters['dropped_cmd'] += 1
@@ -292,7 +310,9 @@ class RobotSimulator:
                        'send_errors': self.loop_counters['send_errors'],
                        'receive_errors': self.loop_counters['receive_errors'],
                        'cycle_cost_us': self.cycle_cost.summary_us(),
-                       'wake_lateness_us': self.wake_lateness.summary_us()}
+                       'wake_lateness_us': self.wake_lateness.summary_us(),
+                       'kernel_timestamps': self.kernel_timestamps,
+                       'read_delay_us': self.read_delay.summary_us()}
         return out
 
     def recording(self) -> Recording | None:
@@ -310,6 +330,32 @@ class RobotSimulator:
             recording = self.recording()
             if recording is not None:
                 recording.save(self.config.record_path)
+
+
+def _enable_timestamps(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp every received datagram; return False where it cannot."""
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
+def _arrival_ns(ancillary: list[tuple[int, int, bytes]], realtime_offset_ns: int,
+                read_ns: int) -> int:
+    """
+    Return when a datagram reached the socket, on the ``perf_counter_ns`` clock.
+
+    :param ancillary: the control messages from ``recvmsg_into``
+    :param realtime_offset_ns: CLOCK_REALTIME minus ``perf_counter_ns`` (CLOCK_MONOTONIC)
+    :param read_ns: when it was read; also the answer without a kernel timestamp
+    """
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and \
+                len(data) >= _TIMESPEC.size:
+            sec, nsec = _TIMESPEC.unpack_from(data)
+            return min(read_ns, sec * 1_000_000_000 + nsec - realtime_offset_ns)
+    return read_ns
 
 
 # -- command line -------------------------------------------------------------------------

@@ -1,9 +1,19 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
-"""Shared pieces of the benchmarks: the simulator process, the echo floor, CPU and tables."""
+"""
+Shared pieces of the benchmarks: the simulator process, the echo floor, CPU and tables.
+
+Latency is what the simulator measures: from its ``sendto`` of a measurement to the arrival
+of the answer at its socket (kernel timestamp). The columns ``read med``/``read p99`` show
+how much later the simulator process itself got to read datagrams (its own wake-up),
+which is not billed to the remote. Every benchmark holds the same CPU wake-up limit
+(``--cpu-wake-latency-us``, the loop's default) for all its runs, the echo floor included,
+so each comparison is made on the same machine settings.
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 from pathlib import Path
@@ -13,7 +23,24 @@ import subprocess
 import sys
 import time
 
+from lwr4_fri_bridge.control_loop import LoopConfig
 from lwr4_fri_bridge.fri import protocol
+from lwr4_fri_bridge.realtime import CpuWakeLatency
+
+
+def add_wake_latency_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--cpu-wake-latency-us`` (default: the control loop's own setting)."""
+    parser.add_argument('--cpu-wake-latency-us', type=int,
+                        default=LoopConfig.cpu_wake_latency_us,
+                        help='CPU wake-up limit held for every run, the loop process '
+                        'included, us (0: idle CPUs poll; -1: leave the idle states alone)')
+
+
+def hold_wake_latency(max_us: int) -> CpuWakeLatency:
+    """Hold the CPU wake-up limit for the whole benchmark and print what was done."""
+    request = CpuWakeLatency(max_us)
+    print(f'machine setting for every run: {request.description}')
+    return request
 
 
 def start_simulator(port: int, seconds: float, summary: Path, cycle_ms: int = 1,
@@ -101,15 +128,16 @@ def percentiles(values: list[float]) -> dict[str, float]:
 
 
 HEADER = (f'{"run":34s} {"median":>8s} {"p99":>8s} {"p99.9":>8s} {"max":>8s} '
-          f'{"missed":>7s} {"cycles":>7s} {"cpu%":>6s}')
+          f'{"missed":>7s} {"cycles":>7s} {"cpu%":>6s} {"read med":>8s} {"read p99":>8s}')
 
 
 def row(name: str, summary: dict) -> str:
     """Format the simulator's latency figures of one run (us) with misses and CPU."""
     lat = summary['latency_us']
+    read = summary['loop']['read_delay_us']
     return (f'{name:34s} {lat["median"]:8.1f} {lat["p99"]:8.1f} {lat["p999"]:8.1f} '
             f'{lat["max"]:8.1f} {summary["missed"]:7d} {summary["cycles_sent"]:7d} '
-            f'{summary.get("cpu_percent", 0.0):6.1f}')
+            f'{summary.get("cpu_percent", 0.0):6.1f} {read["median"]:8.1f} {read["p99"]:8.1f}')
 
 
 def ratios(name: str, run: dict, floor: dict) -> str:

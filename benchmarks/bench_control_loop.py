@@ -23,7 +23,8 @@ import tempfile
 import threading
 import time
 
-from bench_common import (CpuMeter, echo_floor, HEADER, percentiles, ratios, read_summary, row,
+from bench_common import (add_wake_latency_option, CpuMeter, echo_floor, HEADER,
+                          hold_wake_latency, percentiles, ratios, read_summary, row,
                           start_simulator)
 from lwr4_fri_bridge.control_loop import LoopConfig
 from lwr4_fri_bridge.kinematics import forward_kinematics
@@ -61,10 +62,11 @@ def hold(client: LoopClient, until: float, counts: dict[str, int]) -> None:
         time.sleep(0.05)
 
 
-def loop_run(seconds: float, summary: Path, transport: str, priority: int,
+def loop_run(seconds: float, summary: Path, transport: str, priority: int, wake_us: int,
              motions: bool = True) -> tuple[dict, dict, dict]:
     """Run the loop with motions; return the sim summary, cycle times and goal counts."""
-    config = LoopConfig(bind_address='127.0.0.1', port=0, realtime_priority=priority)
+    config = LoopConfig(bind_address='127.0.0.1', port=0, realtime_priority=priority,
+                        cpu_wake_latency_us=wake_us)
     client = (LoopClient.in_process(config) if transport == 'process'
               else LoopClient.in_thread(config))
     answer_s: list[float] = []
@@ -95,18 +97,21 @@ def main() -> None:
                         help='SCHED_FIFO priority of the loop process (0: normal)')
     parser.add_argument('--hold', action='store_true',
                         help='also run the loop in command mode holding still (no motion)')
+    add_wake_latency_option(parser)
     args = parser.parse_args()
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}; '
           f'{args.seconds:.0f} s each at 1 ms; loop transport: {args.transport}, '
           f'real-time priority {args.rt_priority}')
-    with tempfile.TemporaryDirectory() as tmp:
+    wake_us = args.cpu_wake_latency_us
+    with hold_wake_latency(wake_us), tempfile.TemporaryDirectory() as tmp:
         floor = echo_floor(args.seconds, Path(tmp) / 'echo.json')
         loop, cycle, counts = loop_run(args.seconds, Path(tmp) / 'loop.json', args.transport,
-                                       args.rt_priority)
+                                       args.rt_priority, wake_us)
         still = None
         if args.hold:
             still, still_cycle, _ = loop_run(args.seconds, Path(tmp) / 'hold.json',
-                                             args.transport, args.rt_priority, motions=False)
+                                             args.transport, args.rt_priority, wake_us,
+                                             motions=False)
     print('answer latency as the simulator measures it (us):')
     print(HEADER)
     print(row('echo floor', floor))

@@ -26,7 +26,8 @@ import sys
 import tempfile
 import time
 
-from bench_common import CpuMeter, echo_floor, HEADER, ratios, read_summary, row, start_simulator
+from bench_common import (add_wake_latency_option, CpuMeter, echo_floor, HEADER,
+                          hold_wake_latency, ratios, read_summary, row, start_simulator)
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 
 
@@ -51,11 +52,12 @@ def main() -> None:
     parser.add_argument('--seconds', type=float, default=20.0, help='length of one segment')
     parser.add_argument('--segments', type=int, default=2, help='segments per remote')
     parser.add_argument('--cycle-ms', type=int, default=1)
+    add_wake_latency_option(parser)
     args = parser.parse_args()
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}; '
           f'{args.segments} x {args.seconds:.0f} s per remote at {args.cycle_ms} ms')
     echoes, endpoints = [], []
-    with tempfile.TemporaryDirectory() as tmp:
+    with hold_wake_latency(args.cpu_wake_latency_us), tempfile.TemporaryDirectory() as tmp:
         for k in range(args.segments):
             echoes.append(echo_floor(args.seconds, Path(tmp) / f'echo{k}.json', args.cycle_ms))
             endpoints.append(endpoint_run(args.seconds, Path(tmp) / f'ep{k}.json',

@@ -31,8 +31,8 @@ import sys
 import tempfile
 import time
 
-from bench_common import (CpuMeter, echo_floor, HEADER, ratios, read_summary, row,
-                          start_simulator)
+from bench_common import (add_wake_latency_option, CpuMeter, echo_floor, HEADER,
+                          hold_wake_latency, ratios, read_summary, row, start_simulator)
 from lwr4_fri_bridge.control_loop import LoopConfig
 from lwr4_fri_bridge.loop_client import LoopClient
 from lwr4_fri_bridge.loop_messages import LoopState
@@ -48,9 +48,10 @@ TOPICS = ('joint_states', 'lwr4_fri_bridge/commanded_joint_states',
           'lwr4_fri_bridge/external_joint_torques')
 
 
-def loop_alone(seconds: float, summary: Path) -> dict:
+def loop_alone(seconds: float, summary: Path, wake_us: int) -> dict:
     """Run the loop in its own process with joint moves back and forth, no ROS."""
-    client = LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0))
+    client = LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0,
+                                              cpu_wake_latency_us=wake_us))
     sim = start_simulator(client.address[1], seconds, summary)
     until = time.monotonic() + seconds - 1.0
     client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)
@@ -77,7 +78,7 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
-def node_with_subscriber(seconds: float, summary: Path) -> tuple[dict, float]:
+def node_with_subscriber(seconds: float, summary: Path, wake_us: int) -> tuple[dict, float]:
     """Run the node publishing everything, subscribe to every topic, send goals via ROS."""
     import rclpy
     from rclpy.qos import QoSProfile
@@ -90,7 +91,8 @@ def node_with_subscriber(seconds: float, summary: Path) -> tuple[dict, float]:
         probe.bind(('127.0.0.1', 0))
         port = probe.getsockname()[1]
     node_proc = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.node', '--ros-args',
-                                  '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1'])
+                                  '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1',
+                                  '-p', f'loop_cpu_wake_latency_us:={wake_us}'])
     rclpy.init()
     node = rclpy.create_node('bench_subscriber')
     received = [0]
@@ -142,13 +144,15 @@ def main() -> None:
     """Run the three segments and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=30.0, help='length of each run, s')
+    add_wake_latency_option(parser)
     args = parser.parse_args()
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}; '
           f'{args.seconds:.0f} s per run at 1 ms')
-    with tempfile.TemporaryDirectory() as tmp:
+    wake_us = args.cpu_wake_latency_us
+    with hold_wake_latency(wake_us), tempfile.TemporaryDirectory() as tmp:
         floor = echo_floor(args.seconds, Path(tmp) / 'echo.json')
-        alone = loop_alone(args.seconds, Path(tmp) / 'alone.json')
-        node, rate = node_with_subscriber(args.seconds, Path(tmp) / 'node.json')
+        alone = loop_alone(args.seconds, Path(tmp) / 'alone.json', wake_us)
+        node, rate = node_with_subscriber(args.seconds, Path(tmp) / 'node.json', wake_us)
     print('answer latency as the simulator measures it (us):')
     print(HEADER)
     print(row('echo floor', floor))

@@ -75,6 +75,10 @@ class LoopConfig:
     :param stream_timeout_s: a streamed target older than this is treated as ended, s
     :param realtime_priority: SCHED_FIFO priority (1..99) the loop process asks for, 0 for
         none; without the permission (root or CAP_SYS_NICE) it runs at normal priority
+    :param cpu_wake_latency_us: the loop process holds this limit on CPU wake-up from idle
+        (:class:`~lwr4_fri_bridge.realtime.CpuWakeLatency`, ``/dev/cpu_dma_latency``) while
+        it runs, us; 0 keeps idle CPUs polling (fastest answers, more power), -1 leaves
+        the idle states alone; without the permission nothing changes
     :param early_answer: in command mode, compute the next command right after an answer
         and let the endpoint send it the moment the next measurement arrives (if that one is
         in order, in command mode, drives on; otherwise the cycle runs as usual). Requests
@@ -99,6 +103,7 @@ class LoopConfig:
     jog_timeout_s: float = 0.1
     stream_timeout_s: float = 0.1
     realtime_priority: int = 20
+    cpu_wake_latency_us: int = 0
     early_answer: bool = True
     manage_gc: bool = False
 
@@ -114,6 +119,9 @@ class LoopConfig:
                              '(0, 500] Hz')
         if not 0 <= self.realtime_priority <= 99:
             raise ValueError(f'realtime_priority {self.realtime_priority} is outside 0..99')
+        if not -1 <= self.cpu_wake_latency_us <= 100_000:
+            raise ValueError(f'cpu_wake_latency_us {self.cpu_wake_latency_us} is outside '
+                             '-1 (leave alone) .. 100000 us')
         if self.active_tool not in self.tools:
             raise ValueError(f'active tool {self.active_tool!r} is not one of '
                              f'{sorted(self.tools)}')

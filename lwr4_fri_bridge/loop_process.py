@@ -24,7 +24,7 @@ import threading
 from lwr4_fri_bridge.control_loop import ControlLoop, LoopConfig
 from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.loop_messages import Request, RequestKind, Snapshot
-from lwr4_fri_bridge.realtime import freeze_heap, raise_priority
+from lwr4_fri_bridge.realtime import CpuWakeLatency, freeze_heap, raise_priority
 
 
 def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket) -> None:
@@ -104,9 +104,14 @@ def main(argv: list[str] | None = None) -> None:
     # Unpickling a long LIN in the request thread must not hold the interpreter lock for
     # the default 5 ms: hand it to the loop thread within 0.1 ms.
     sys.setswitchinterval(1e-4)
+    wake = CpuWakeLatency(config.cpu_wake_latency_us)  # held until the process ends
     print(f'lwr4_fri_bridge loop process {os.getpid()}: '
-          f'{raise_priority(config.realtime_priority)}', file=sys.stderr, flush=True)
-    run_child(config, requests, events)
+          f'{raise_priority(config.realtime_priority)}; {wake.description}',
+          file=sys.stderr, flush=True)
+    try:
+        run_child(config, requests, events)
+    finally:
+        wake.close()
 
 
 if __name__ == '__main__':

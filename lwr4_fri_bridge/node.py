@@ -78,7 +78,8 @@ class BridgeNode(Node):
                    for name in self._tools.tool_names},
             active_tool=self._tools.active_tool,
             jog_timeout_s=float(p('jog_timeout_s').value),
-            realtime_priority=int(p('loop_realtime_priority').value))
+            realtime_priority=int(p('loop_realtime_priority').value),
+            cpu_wake_latency_us=int(p('loop_cpu_wake_latency_us').value))
         if p('loop_in_process').value:
             self._client = LoopClient.in_process(config)
         else:
@@ -139,6 +140,9 @@ class BridgeNode(Node):
                                _descriptor('run the 1 kHz loop in its own process', ro))
         self.declare_parameter('loop_realtime_priority', LoopConfig.realtime_priority,
                                _descriptor('SCHED_FIFO priority of the loop process, 0 none', ro))
+        self.declare_parameter('loop_cpu_wake_latency_us', LoopConfig.cpu_wake_latency_us,
+                               _descriptor('CPU wake-up limit the loop process holds, us '
+                                           '(0: idle CPUs poll, -1: leave alone)', ro))
 
     def _read_tools(self) -> ToolConfig:
         p = self.get_parameter

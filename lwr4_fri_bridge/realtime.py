@@ -6,6 +6,11 @@ from __future__ import annotations
 
 import gc
 import os
+import struct
+
+#: The kernel's CPU latency (PM QoS) device: while a file descriptor holds a value written
+#: to it, no CPU enters an idle state that takes longer than that many us to leave.
+CPU_LATENCY_DEVICE = '/dev/cpu_dma_latency'
 
 
 def raise_priority(priority: int) -> str:
@@ -33,3 +38,59 @@ def freeze_heap() -> None:
     """Move everything allocated so far out of the collector's way (no GC pauses over it)."""
     gc.collect()
     gc.freeze()
+
+
+class CpuWakeLatency:
+    """
+    Hold a limit on how long idle CPUs take to wake up, until :meth:`close` or process end.
+
+    An idle CPU in a deep sleep state (or, in a virtual machine, a halted vCPU) takes tens
+    of microseconds to wake when a measurement arrives; at 1 kHz that is a large part of
+    the budget, on every cycle. With the limit at 0 idle CPUs poll instead of halting: the
+    wake-up costs next to nothing, at the price of power while the request is held. This is
+    what ``cyclictest`` does by default. Without the permission (the device is root-only
+    unless a udev rule opens it) nothing changes; that is reported, not raised.
+
+    :param max_us: the longest acceptable wake-up, us (0: poll); negative: leave it alone
+    :param device: the PM QoS device
+    """
+
+    def __init__(self, max_us: int, device: str = CPU_LATENCY_DEVICE) -> None:
+        """Open the device and write the limit (see :attr:`description` for the outcome)."""
+        self._fd: int | None = None
+        if max_us < 0:
+            self.description = 'CPU idle states left alone'
+            return
+        try:
+            fd = os.open(device, os.O_WRONLY)
+        except OSError as err:
+            self.description = f'CPU idle states left alone: cannot open {device} ({err})'
+            return
+        try:
+            os.write(fd, struct.pack('=i', max_us))
+        except OSError as err:
+            os.close(fd)
+            self.description = f'CPU idle states left alone: writing {device} failed ({err})'
+            return
+        self._fd = fd
+        self.description = (f'CPU wake-up latency held at {max_us} us'
+                            + (' (idle CPUs poll)' if max_us == 0 else ''))
+
+    @property
+    def held(self) -> bool:
+        """Return True while the limit is in force."""
+        return self._fd is not None
+
+    def close(self) -> None:
+        """Give the limit up (the kernel drops it when the descriptor closes); idempotent."""
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)
+
+    def __enter__(self) -> CpuWakeLatency:
+        """Hold the limit for a ``with`` block."""
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Give the limit up."""
+        self.close()

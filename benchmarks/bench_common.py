@@ -43,13 +43,19 @@ def hold_wake_latency(max_us: int) -> CpuWakeLatency:
     return request
 
 
+#: The simulator stands in for a controller of its own: nice -10 keeps the benchmark's own
+#: work (planning LINs, the ROS subscriber) from delaying its measurements, in every run.
+SIMULATOR_NICE = -10
+
+
 def start_simulator(port: int, seconds: float, summary: Path, cycle_ms: int = 1,
                     extra: tuple[str, ...] = ()) -> subprocess.Popen:
     """Start the KRC simulator aimed at 127.0.0.1:port for ``seconds``."""
     return subprocess.Popen([
         sys.executable, '-m', 'lwr4_fri_bridge.fri.simulator',
         '--remote', f'127.0.0.1:{port}', '--cycle-ms', str(cycle_ms),
-        '--duration-s', str(seconds), '--summary', str(summary), *extra])
+        '--duration-s', str(seconds), '--summary', str(summary),
+        '--nice', str(SIMULATOR_NICE), *extra])
 
 
 def read_summary(sim: subprocess.Popen, summary: Path) -> dict:

@@ -62,11 +62,11 @@ def hold(client: LoopClient, until: float, counts: dict[str, int]) -> None:
         time.sleep(0.05)
 
 
-def loop_run(seconds: float, summary: Path, transport: str, priority: int, wake_us: int,
-             motions: bool = True) -> tuple[dict, dict, dict]:
+def loop_run(seconds: float, summary: Path, transport: str, priority: int, nice: int,
+             wake_us: int, motions: bool = True) -> tuple[dict, dict, dict]:
     """Run the loop with motions; return the sim summary, cycle times and goal counts."""
     config = LoopConfig(bind_address='127.0.0.1', port=0, realtime_priority=priority,
-                        cpu_wake_latency_us=wake_us)
+                        nice=nice, cpu_wake_latency_us=wake_us)
     client = (LoopClient.in_process(config) if transport == 'process'
               else LoopClient.in_thread(config))
     answer_s: list[float] = []
@@ -94,24 +94,26 @@ def main() -> None:
     parser.add_argument('--seconds', type=float, default=60.0, help='length of each run, s')
     parser.add_argument('--transport', choices=('process', 'thread'), default='process')
     parser.add_argument('--rt-priority', type=int, default=LoopConfig.realtime_priority,
-                        help='SCHED_FIFO priority of the loop process (0: normal)')
+                        help='SCHED_FIFO priority of the loop process (0: normal, at --nice)')
+    parser.add_argument('--nice', type=int, default=LoopConfig.nice,
+                        help='nice value of the loop process when --rt-priority is 0')
     parser.add_argument('--hold', action='store_true',
                         help='also run the loop in command mode holding still (no motion)')
     add_wake_latency_option(parser)
     args = parser.parse_args()
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}; '
           f'{args.seconds:.0f} s each at 1 ms; loop transport: {args.transport}, '
-          f'real-time priority {args.rt_priority}')
+          f'real-time priority {args.rt_priority}, nice {args.nice}')
     wake_us = args.cpu_wake_latency_us
     with hold_wake_latency(wake_us), tempfile.TemporaryDirectory() as tmp:
         floor = echo_floor(args.seconds, Path(tmp) / 'echo.json')
         loop, cycle, counts = loop_run(args.seconds, Path(tmp) / 'loop.json', args.transport,
-                                       args.rt_priority, wake_us)
+                                       args.rt_priority, args.nice, wake_us)
         still = None
         if args.hold:
             still, still_cycle, _ = loop_run(args.seconds, Path(tmp) / 'hold.json',
-                                             args.transport, args.rt_priority, wake_us,
-                                             motions=False)
+                                             args.transport, args.rt_priority, args.nice,
+                                             wake_us, motions=False)
     print('answer latency as the simulator measures it (us):')
     print(HEADER)
     print(row('echo floor', floor))

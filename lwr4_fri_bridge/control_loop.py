@@ -74,7 +74,11 @@ class LoopConfig:
     :param jog_timeout_s: dead-man time of jogging, s
     :param stream_timeout_s: a streamed target older than this is treated as ended, s
     :param realtime_priority: SCHED_FIFO priority (1..99) the loop process asks for, 0 for
-        none; without the permission (root or CAP_SYS_NICE) it runs at normal priority
+        normal scheduling at ``nice``; without the permission (root or CAP_SYS_NICE) it
+        runs at normal priority
+    :param nice: the nice value (-20..19) the loop process asks for when
+        ``realtime_priority`` is 0 (measured: -20 beats SCHED_FIFO on a VM, see
+        :func:`~lwr4_fri_bridge.realtime.raise_priority`)
     :param cpu_wake_latency_us: the loop process holds this limit on CPU wake-up from idle
         (:class:`~lwr4_fri_bridge.realtime.CpuWakeLatency`, ``/dev/cpu_dma_latency``) while
         it runs, us; 0 keeps idle CPUs polling (fastest answers, more power), -1 leaves
@@ -102,7 +106,8 @@ class LoopConfig:
     active_tool: str = 'flange'
     jog_timeout_s: float = 0.1
     stream_timeout_s: float = 0.1
-    realtime_priority: int = 20
+    realtime_priority: int = 0
+    nice: int = -20
     cpu_wake_latency_us: int = 0
     early_answer: bool = True
     manage_gc: bool = False
@@ -119,6 +124,8 @@ class LoopConfig:
                              '(0, 500] Hz')
         if not 0 <= self.realtime_priority <= 99:
             raise ValueError(f'realtime_priority {self.realtime_priority} is outside 0..99')
+        if not -20 <= self.nice <= 19:
+            raise ValueError(f'nice {self.nice} is outside -20..19')
         if not -1 <= self.cpu_wake_latency_us <= 100_000:
             raise ValueError(f'cpu_wake_latency_us {self.cpu_wake_latency_us} is outside '
                              '-1 (leave alone) .. 100000 us')

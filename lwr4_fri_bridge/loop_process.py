@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> None:
     sys.setswitchinterval(1e-4)
     wake = CpuWakeLatency(config.cpu_wake_latency_us)  # held until the process ends
     print(f'lwr4_fri_bridge loop process {os.getpid()}: '
-          f'{raise_priority(config.realtime_priority)}; {wake.description}',
+          f'{raise_priority(config.realtime_priority, config.nice)}; {wake.description}',
           file=sys.stderr, flush=True)
     try:
         run_child(config, requests, events)

@@ -79,6 +79,7 @@ class BridgeNode(Node):
             active_tool=self._tools.active_tool,
             jog_timeout_s=float(p('jog_timeout_s').value),
             realtime_priority=int(p('loop_realtime_priority').value),
+            nice=int(p('loop_nice').value),
             cpu_wake_latency_us=int(p('loop_cpu_wake_latency_us').value))
         if p('loop_in_process').value:
             self._client = LoopClient.in_process(config)
@@ -140,6 +141,9 @@ class BridgeNode(Node):
                                _descriptor('run the 1 kHz loop in its own process', ro))
         self.declare_parameter('loop_realtime_priority', LoopConfig.realtime_priority,
                                _descriptor('SCHED_FIFO priority of the loop process, 0 none', ro))
+        self.declare_parameter('loop_nice', LoopConfig.nice,
+                               _descriptor('nice value of the loop process when '
+                                           'loop_realtime_priority is 0', ro))
         self.declare_parameter('loop_cpu_wake_latency_us', LoopConfig.cpu_wake_latency_us,
                                _descriptor('CPU wake-up limit the loop process holds, us '
                                            '(0: idle CPUs poll, -1: leave alone)', ro))

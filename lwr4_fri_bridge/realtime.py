@@ -13,20 +13,31 @@ import struct
 CPU_LATENCY_DEVICE = '/dev/cpu_dma_latency'
 
 
-def raise_priority(priority: int) -> str:
+def raise_priority(priority: int, nice: int = 0) -> str:
     """
-    Ask for SCHED_FIFO at ``priority`` for the calling process; return what happened.
+    Ask for SCHED_FIFO at ``priority``, or else a ``nice`` value; return what happened.
 
     The FRI loop (and the simulated KRC, which stands in for a dedicated controller) spend
-    their time blocked on a socket or a deadline; real-time priority lets them run as soon
-    as they wake, ahead of ROS publishing and everything else. Without the permission (root
-    or CAP_SYS_NICE) the process keeps its normal priority; that is reported, not raised.
+    their time blocked on a socket or a deadline; a higher priority lets them run as soon
+    as they wake, ahead of ROS publishing and everything else. SCHED_FIFO always wins a CPU
+    but the real-time scheduler wakes a task on the CPU it last ran on; a normal task at
+    nice -20 gets nearly all of a contended CPU and is woken on whichever CPU has room
+    (on a virtual machine whose host stalls a vCPU now and then, that is what keeps the
+    answers coming: see ``msg_docs/ros_interface.md``). Without the permission (root or
+    CAP_SYS_NICE) the process keeps its normal priority; that is reported, not raised.
 
-    :param priority: 1..99, or 0 to leave the scheduling alone
+    :param priority: 1..99 for SCHED_FIFO, or 0 for normal scheduling
+    :param nice: with ``priority`` 0, the nice value to ask for (-20..19; 0 leaves it)
     :return: a short description for the log
     """
     if priority <= 0:
-        return 'normal priority (real-time priority 0)'
+        if nice == 0:
+            return 'normal priority'
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
+        except (AttributeError, OSError) as err:
+            return f'normal priority: nice {nice} not permitted ({err})'
+        return f'normal scheduling at nice {nice}'
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except (AttributeError, OSError) as err:

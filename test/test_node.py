@@ -337,7 +337,7 @@ def test_parameters_change_at_run_time_and_read_back(bridge):
              'speed_override', 'max_joint_velocity', 'max_joint_acceleration',
              'max_joint_jerk', 'max_cartesian_speed', 'jog_timeout_s', 'link_timeout_s',
              'command_mode_timeout_s', 'loop_in_process', 'loop_realtime_priority',
-             'loop_cpu_wake_latency_us', 'tools.tool1', 'tools.tool2']
+             'loop_nice', 'loop_cpu_wake_latency_us', 'tools.tool1', 'tools.tool2']
     values = bridge.call(GetParameters, 'get_parameters',
                          GetParameters.Request(names=names)).values
     assert [v.type != ParameterType.PARAMETER_NOT_SET for v in values] == [True] * len(names)

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import os
 import struct
+import subprocess
+import sys
 
 from lwr4_fri_bridge.control_loop import LoopConfig
-from lwr4_fri_bridge.realtime import CPU_LATENCY_DEVICE, CpuWakeLatency
+from lwr4_fri_bridge.realtime import CPU_LATENCY_DEVICE, CpuWakeLatency, raise_priority
 import pytest
 
 
@@ -45,3 +47,22 @@ def test_loop_config_refuses_a_wake_latency_out_of_range(value):
     """The setting is checked where it is made."""
     with pytest.raises(ValueError, match='cpu_wake_latency_us'):
         LoopConfig(cpu_wake_latency_us=value)
+
+
+def test_nice_is_asked_for_without_real_time_priority():
+    """raise_priority(0, nice) sets the nice value (checked in a child process)."""
+    code = ('import os; from lwr4_fri_bridge.realtime import raise_priority; '
+            'print(raise_priority(0, -5)); print(os.getpriority(os.PRIO_PROCESS, 0))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, timeout=60).stdout.splitlines()
+    if os.geteuid() == 0:
+        assert out == ['normal scheduling at nice -5', '-5']
+    else:
+        assert out[0].startswith('normal priority: nice -5 not permitted')
+    assert raise_priority(0) == 'normal priority'
+
+
+def test_loop_config_refuses_a_nice_value_out_of_range():
+    """The nice value must be -20..19."""
+    with pytest.raises(ValueError, match='nice 20'):
+        LoopConfig(nice=20)

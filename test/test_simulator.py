@@ -431,6 +431,8 @@ def test_signals_end_cleanly_with_summary_and_record(endpoint, launch, tmp_path,
     (['--initial-joints-deg', '0', '130', '0', '0', '0', '0', '0'], 'A2 = 130'),
     (['--drives-on-at', '2'], '--drives-on-at needs --drives-off-at'),
     (['--duration-s', '-1'], '--duration-s'),
+    (['--nice', '-21'], '--nice -21 is outside -20..19'),
+    (['--realtime-priority', '100'], '--realtime-priority 100 is outside 0..99'),
 ])
 def test_invalid_arguments_exit_2_with_one_clear_line(args, message):
     """Bad options: exit code 2 and a single error line naming the problem."""

@@ -420,6 +420,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='SCHED_FIFO priority 1..99 when permitted, 0 for none (default 0: the '
                    'simulator spins before each deadline, and a spinning real-time process '
                    'starves the kernel threads that deliver loopback packets)')
+    p.add_argument('--nice', type=int, default=0, metavar='N',
+                   help='nice value -20..19 when --realtime-priority is 0 (default 0); the '
+                   'benchmarks use -10 so that the planning they do beside the remote does not '
+                   'delay the simulated controller')
     p.add_argument('--quality-hold-s', type=_finite, default=0.2, metavar='S',
                    help='quality must stay >= OK this long before friStart (default 0.2)')
     faults = p.add_argument_group('fault injection')
@@ -497,8 +501,10 @@ def main(argv: list[str] | None = None) -> int:
     host, port = sim.address
     if not 0 <= args.realtime_priority <= 99:
         parser.error(f'--realtime-priority {args.realtime_priority} is outside 0..99')
+    if not -20 <= args.nice <= 19:
+        parser.error(f'--nice {args.nice} is outside -20..19')
     print(f'{_PROG}: KRC at {host}:{port} -> remote {config.remote[0]}:{config.remote[1]}, '
-          f'cycle {config.cycle_ms} ms, {raise_priority(args.realtime_priority)}',
+          f'cycle {config.cycle_ms} ms, {raise_priority(args.realtime_priority, args.nice)}',
           file=sys.stderr, flush=True)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: sim.request_stop())

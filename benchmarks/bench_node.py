@@ -48,10 +48,11 @@ TOPICS = ('joint_states', 'lwr4_fri_bridge/commanded_joint_states',
           'lwr4_fri_bridge/external_joint_torques')
 
 
-def loop_alone(seconds: float, summary: Path, wake_us: int) -> dict:
+def loop_alone(seconds: float, summary: Path, sched: tuple[int, int], wake_us: int) -> dict:
     """Run the loop in its own process with joint moves back and forth, no ROS."""
-    client = LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0,
-                                              cpu_wake_latency_us=wake_us))
+    client = LoopClient.in_process(LoopConfig(
+        bind_address='127.0.0.1', port=0, realtime_priority=sched[0], nice=sched[1],
+        cpu_wake_latency_us=wake_us))
     sim = start_simulator(client.address[1], seconds, summary)
     until = time.monotonic() + seconds - 1.0
     client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)
@@ -78,7 +79,8 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
-def node_with_subscriber(seconds: float, summary: Path, wake_us: int) -> tuple[dict, float]:
+def node_with_subscriber(seconds: float, summary: Path, sched: tuple[int, int],
+                         wake_us: int) -> tuple[dict, float]:
     """Run the node publishing everything, subscribe to every topic, send goals via ROS."""
     import rclpy
     from rclpy.qos import QoSProfile
@@ -92,7 +94,9 @@ def node_with_subscriber(seconds: float, summary: Path, wake_us: int) -> tuple[d
         port = probe.getsockname()[1]
     node_proc = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.node', '--ros-args',
                                   '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1',
-                                  '-p', f'loop_cpu_wake_latency_us:={wake_us}'])
+                                  '-p', f'loop_cpu_wake_latency_us:={wake_us}',
+                                  '-p', f'loop_realtime_priority:={sched[0]}',
+                                  '-p', f'loop_nice:={sched[1]}'])
     rclpy.init()
     node = rclpy.create_node('bench_subscriber')
     received = [0]
@@ -144,15 +148,22 @@ def main() -> None:
     """Run the three segments and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=30.0, help='length of each run, s')
+    parser.add_argument('--rt-priority', type=int, default=LoopConfig.realtime_priority,
+                        help='SCHED_FIFO priority of the loop process (0: normal, at --nice)')
+    parser.add_argument('--nice', type=int, default=LoopConfig.nice,
+                        help='nice value of the loop process when --rt-priority is 0')
     add_wake_latency_option(parser)
     args = parser.parse_args()
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}; '
-          f'{args.seconds:.0f} s per run at 1 ms')
+          f'{args.seconds:.0f} s per run at 1 ms; loop: real-time priority {args.rt_priority}, '
+          f'nice {args.nice}')
     wake_us = args.cpu_wake_latency_us
     with hold_wake_latency(wake_us), tempfile.TemporaryDirectory() as tmp:
         floor = echo_floor(args.seconds, Path(tmp) / 'echo.json')
-        alone = loop_alone(args.seconds, Path(tmp) / 'alone.json', wake_us)
-        node, rate = node_with_subscriber(args.seconds, Path(tmp) / 'node.json', wake_us)
+        sched = (args.rt_priority, args.nice)
+        alone = loop_alone(args.seconds, Path(tmp) / 'alone.json', sched, wake_us)
+        node, rate = node_with_subscriber(args.seconds, Path(tmp) / 'node.json', sched,
+                                          wake_us)
     print('answer latency as the simulator measures it (us):')
     print(HEADER)
     print(row('echo floor', floor))

@@ -36,6 +36,14 @@ def add_wake_latency_option(parser: argparse.ArgumentParser) -> None:
                         'included, us (0: idle CPUs poll; -1: leave the idle states alone)')
 
 
+def add_loop_scheduling_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--rt-priority`` and ``--nice`` for the loop process (defaults: the loop's own)."""
+    parser.add_argument('--rt-priority', type=int, default=LoopConfig.realtime_priority,
+                        help='SCHED_FIFO priority of the loop process (0: normal, at --nice)')
+    parser.add_argument('--nice', type=int, default=LoopConfig.nice,
+                        help='nice value of the loop process when --rt-priority is 0')
+
+
 def hold_wake_latency(max_us: int) -> CpuWakeLatency:
     """Hold the CPU wake-up limit for the whole benchmark and print what was done."""
     request = CpuWakeLatency(max_us)

@@ -23,9 +23,9 @@ import tempfile
 import threading
 import time
 
-from bench_common import (add_wake_latency_option, CpuMeter, echo_floor, HEADER,
-                          hold_wake_latency, percentiles, ratios, read_summary, row,
-                          start_simulator)
+from bench_common import (add_loop_scheduling_options, add_wake_latency_option, CpuMeter,
+                          echo_floor, HEADER, hold_wake_latency, percentiles, ratios, read_summary,
+                          row, start_simulator)
 from lwr4_fri_bridge.control_loop import LoopConfig
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.loop_client import LoopClient
@@ -93,10 +93,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0, help='length of each run, s')
     parser.add_argument('--transport', choices=('process', 'thread'), default='process')
-    parser.add_argument('--rt-priority', type=int, default=LoopConfig.realtime_priority,
-                        help='SCHED_FIFO priority of the loop process (0: normal, at --nice)')
-    parser.add_argument('--nice', type=int, default=LoopConfig.nice,
-                        help='nice value of the loop process when --rt-priority is 0')
+    add_loop_scheduling_options(parser)
     parser.add_argument('--hold', action='store_true',
                         help='also run the loop in command mode holding still (no motion)')
     add_wake_latency_option(parser)

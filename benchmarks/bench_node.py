@@ -31,8 +31,9 @@ import sys
 import tempfile
 import time
 
-from bench_common import (add_wake_latency_option, CpuMeter, echo_floor, HEADER,
-                          hold_wake_latency, ratios, read_summary, row, start_simulator)
+from bench_common import (add_loop_scheduling_options, add_wake_latency_option, CpuMeter,
+                          echo_floor, HEADER, hold_wake_latency, ratios, read_summary, row,
+                          start_simulator)
 from lwr4_fri_bridge.control_loop import LoopConfig
 from lwr4_fri_bridge.loop_client import LoopClient
 from lwr4_fri_bridge.loop_messages import LoopState
@@ -148,10 +149,7 @@ def main() -> None:
     """Run the three segments and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=30.0, help='length of each run, s')
-    parser.add_argument('--rt-priority', type=int, default=LoopConfig.realtime_priority,
-                        help='SCHED_FIFO priority of the loop process (0: normal, at --nice)')
-    parser.add_argument('--nice', type=int, default=LoopConfig.nice,
-                        help='nice value of the loop process when --rt-priority is 0')
+    add_loop_scheduling_options(parser)
     add_wake_latency_option(parser)
     args = parser.parse_args()
     print(f'machine: {os.cpu_count()} cores, python {sys.version.split()[0]}; '

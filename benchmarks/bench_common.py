@@ -23,8 +23,8 @@ import subprocess
 import sys
 import time
 
-from lwr4_fri_bridge.control_loop import LoopConfig
 from lwr4_fri_bridge.fri import protocol
+from lwr4_fri_bridge.loop.control import LoopConfig
 from lwr4_fri_bridge.realtime import CpuWakeLatency
 
 
@@ -60,7 +60,7 @@ def start_simulator(port: int, seconds: float, summary: Path, cycle_ms: int = 1,
                     extra: tuple[str, ...] = ()) -> subprocess.Popen:
     """Start the KRC simulator aimed at 127.0.0.1:port for ``seconds``."""
     return subprocess.Popen([
-        sys.executable, '-m', 'lwr4_fri_bridge.fri.simulator',
+        sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator',
         '--remote', f'127.0.0.1:{port}', '--cycle-ms', str(cycle_ms),
         '--duration-s', str(seconds), '--summary', str(summary),
         '--nice', str(SIMULATOR_NICE), *extra])

@@ -34,9 +34,9 @@ import time
 from bench_common import (add_loop_scheduling_options, add_wake_latency_option, CpuMeter,
                           echo_floor, HEADER, hold_wake_latency, ratios, read_summary, row,
                           start_simulator)
-from lwr4_fri_bridge.control_loop import LoopConfig
-from lwr4_fri_bridge.loop_client import LoopClient
-from lwr4_fri_bridge.loop_messages import LoopState
+from lwr4_fri_bridge.loop.client import LoopClient
+from lwr4_fri_bridge.loop.control import LoopConfig
+from lwr4_fri_bridge.loop.messages import LoopState
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 100)))
@@ -83,17 +83,16 @@ def _children(pid: int) -> list[int]:
 def node_with_subscriber(seconds: float, summary: Path, sched: tuple[int, int],
                          wake_us: int) -> tuple[dict, float]:
     """Run the node publishing everything, subscribe to every topic, send goals via ROS."""
-    import rclpy
-    from rclpy.qos import QoSProfile
-    from sensor_msgs.msg import JointState
-    from geometry_msgs.msg import PoseStamped, WrenchStamped
     from diagnostic_msgs.msg import DiagnosticStatus
-    from rclpy.qos import DurabilityPolicy
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from sensor_msgs.msg import JointState
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(('127.0.0.1', 0))
         port = probe.getsockname()[1]
-    node_proc = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.node', '--ros-args',
+    node_proc = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args',
                                   '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1',
                                   '-p', f'loop_cpu_wake_latency_us:={wake_us}',
                                   '-p', f'loop_realtime_priority:={sched[0]}',

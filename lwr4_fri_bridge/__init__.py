@@ -3,9 +3,10 @@
 """
 ROS 2 driver for the KUKA LWR4+ over the Fast Research Interface 1.0.
 
-Layers, each importing only the ones before it (nothing below ``node`` imports rclpy):
-``types``/``errors`` -> ``fri.protocol`` -> ``fri.endpoint`` -> ``kinematics`` ->
-``motion`` -> ``control_loop`` -> ``node`` and the command-line clients.
+One folder per concern, each importing only the ones before it:
+``errors``/``robot_types``/``realtime`` (ground floor) -> ``fri`` (wire, endpoint) and
+``kinematics`` -> ``sim`` (the KRC simulator) and ``motion`` -> ``loop`` (control loop) ->
+``ros`` (the node and command-line clients; the only folder that imports rclpy).
 """
 
 __version__ = '0.1.0'

@@ -7,4 +7,4 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/venv.sh"
 cd "$ROOT"
-exec python -m lwr4_fri_bridge.demo "$@"
+exec python -m lwr4_fri_bridge.ros.demo "$@"

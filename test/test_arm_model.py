@@ -5,9 +5,9 @@
 import math
 
 from lwr4_fri_bridge import kinematics
-from lwr4_fri_bridge.fri.arm_model import (ArmModel, dynamics, LINK_MASSES_KG, relative_rows,
-                                           SERVO_TIME_CONSTANT_S)
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
+from lwr4_fri_bridge.sim.arm_model import (ArmModel, dynamics, LINK_MASSES_KG, relative_rows,
+                                           SERVO_TIME_CONSTANT_S)
 import numpy as np
 import pytest
 

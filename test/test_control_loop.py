@@ -11,13 +11,13 @@ import subprocess
 import sys
 import time
 
-from lwr4_fri_bridge.control_loop import LoopConfig
 from lwr4_fri_bridge.errors import JointLimitError, KinematicsError, MotionError
 from lwr4_fri_bridge.kinematics import forward_kinematics
-from lwr4_fri_bridge.loop_client import LoopClient
-from lwr4_fri_bridge.loop_messages import GoalStatus, LoopState, MotionKind
+from lwr4_fri_bridge.kinematics.pose import quaternion_from_matrix
+from lwr4_fri_bridge.loop.client import LoopClient
+from lwr4_fri_bridge.loop.control import LoopConfig
+from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, MotionKind
 from lwr4_fri_bridge.motion import MotionLimits, stream_violations
-from lwr4_fri_bridge.pose import quaternion_from_matrix
 import numpy as np
 import pytest
 
@@ -41,7 +41,7 @@ class Rig:
         self.record = tmp / 'record.npz'
         self.summary = tmp / 'summary.json'
         self.sim = subprocess.Popen([
-            sys.executable, '-m', 'lwr4_fri_bridge.fri.simulator',
+            sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator',
             '--remote', f'127.0.0.1:{self.client.address[1]}', '--cycle-ms', str(cycle_ms),
             '--record', str(self.record), '--summary', str(self.summary), *sim_args])
         self.client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)

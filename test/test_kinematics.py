@@ -5,13 +5,13 @@
 import math
 
 from lwr4_fri_bridge.errors import JointLimitError, KinematicsError, UnreachableError
-from lwr4_fri_bridge.ik_srs import BLEND_FAR_M, wrap_angle
 from lwr4_fri_bridge.kinematics import (all_solutions, DEFAULT_WEIGHTS, DH_ALPHA, DH_D,
                                         elbow_angle, FAMILIES, Family, feasible_intervals,
                                         forward_kinematics, geometry, inverse_kinematics,
                                         inverse_kinematics_batch, jacobian, joint_frames,
                                         matrix_from_kuka, rotation_from_abc, solution_family,
                                         target_rows)
+from lwr4_fri_bridge.kinematics.srs import BLEND_FAR_M, wrap_angle
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 import numpy as np
 import pytest

@@ -8,11 +8,11 @@ from lwr4_fri_bridge import kinematics
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.fri.handshake import (ECHO_INDEX, FallbackReason, KrlPhase, PHASE_INDEX,
                                            REASON_INDEX, REQUEST_INDEX, SESSIONS_INDEX)
-from lwr4_fri_bridge.fri.krc import (check_command, CommandStatus, KrcCore,
-                                     POSITION_TOLERANCE_RAD, SPEED_TOLERANCE_RAD)
 from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket, mirror_joint_position
-from lwr4_fri_bridge.fri.sim_config import SimulatorConfig
 from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState, LWR4_LIMITS
+from lwr4_fri_bridge.sim.config import SimulatorConfig
+from lwr4_fri_bridge.sim.krc import (check_command, CommandStatus, KrcCore, POSITION_TOLERANCE_RAD,
+                                     SPEED_TOLERANCE_RAD)
 import numpy as np
 import pytest
 

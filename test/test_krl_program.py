@@ -3,8 +3,8 @@
 """The KRL handshake program as a pure state machine (no sockets, no clock)."""
 
 from lwr4_fri_bridge.fri.handshake import FallbackReason, KrlPhase, REQUEST_CLOSE
-from lwr4_fri_bridge.fri.krl_program import DRIVES_OFF_REACTION_S, KrlProgram, ProgramInputs
 from lwr4_fri_bridge.robot_types import FriQuality, FriState
+from lwr4_fri_bridge.sim.krl_program import DRIVES_OFF_REACTION_S, KrlProgram, ProgramInputs
 import pytest
 
 DT = 0.001

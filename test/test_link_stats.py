@@ -4,8 +4,8 @@
 
 import random
 
-from lwr4_fri_bridge.fri.link_stats import grade_quality, LinkStats, QualityThresholds, WINDOW
 from lwr4_fri_bridge.robot_types import FriQuality
+from lwr4_fri_bridge.sim.link_stats import grade_quality, LinkStats, QualityThresholds, WINDOW
 import pytest
 
 T = 0.001  # 1 ms cycle

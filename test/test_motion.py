@@ -12,12 +12,12 @@ import math
 
 from lwr4_fri_bridge.errors import JointLimitError, MotionError, UnreachableError
 from lwr4_fri_bridge.kinematics import elbow_angle, forward_kinematics, inverse_kinematics
+from lwr4_fri_bridge.kinematics.pose import matrix_from_kuka
 from lwr4_fri_bridge.motion import (cartesian_step, CartesianJog, CommandGuard, joint_step,
-                                    JointJog, JointMotion, JointStream, LinearMotion,
-                                    MotionLimits, MotionState, plan_linear, Setpoint,
-                                    StopMotion, stream_violations)
-from lwr4_fri_bridge.motion_pose import matrix_rotvec, rotvec_matrix
-from lwr4_fri_bridge.pose import matrix_from_kuka
+                                    JointJog, JointMotion, JointStream, LinearMotion, MotionLimits,
+                                    MotionState, plan_linear, Setpoint, StopMotion,
+                                    stream_violations)
+from lwr4_fri_bridge.motion.transforms import matrix_rotvec, rotvec_matrix
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS, N_JOINTS
 import numpy as np
 import pytest

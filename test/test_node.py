@@ -14,9 +14,9 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from lwr4_fri_bridge.conversions import matrix_from_pose, ns_from_time, time_from_ns
 from lwr4_fri_bridge.kinematics import forward_kinematics
-from lwr4_fri_bridge.pose import matrix_from_kuka, quaternion_from_matrix
+from lwr4_fri_bridge.kinematics.pose import matrix_from_kuka, quaternion_from_matrix
+from lwr4_fri_bridge.ros.conversions import matrix_from_pose, ns_from_time, time_from_ns
 from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest
@@ -55,12 +55,12 @@ class Bridge:
         env = dict(os.environ)
         remap = ['-r', f'__ns:={namespace}'] if namespace else []
         self.node_proc = subprocess.Popen(
-            [sys.executable, '-m', 'lwr4_fri_bridge.node', '--ros-args', *remap,
+            [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args', *remap,
              '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1'], env=env)
         bridge = f'{namespace}{BRIDGE}'
         self.bridge = bridge
         self.sim = subprocess.Popen(
-            [sys.executable, '-m', 'lwr4_fri_bridge.fri.simulator', '--remote',
+            [sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator', '--remote',
              f'127.0.0.1:{port}', '--cycle-ms', str(CYCLE_MS), *sim_args], env=env)
         self.context = rclpy.Context()
         rclpy.init(context=self.context)

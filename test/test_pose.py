@@ -4,9 +4,10 @@
 
 import math
 
-from lwr4_fri_bridge.pose import (abc_from_rotation, kuka_from_matrix, matrix_from_kuka,
-                                  matrix_from_quaternion, matrix_from_xyzabc,
-                                  quaternion_from_matrix, rotation_from_abc, xyzabc_from_matrix)
+from lwr4_fri_bridge.kinematics.pose import (abc_from_rotation, kuka_from_matrix, matrix_from_kuka,
+                                             matrix_from_quaternion, matrix_from_xyzabc,
+                                             quaternion_from_matrix, rotation_from_abc,
+                                             xyzabc_from_matrix)
 import numpy as np
 import pytest
 

@@ -2,7 +2,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Fault injection of the KRC simulator: seeded decisions and the emulated network (pure)."""
 
-from lwr4_fri_bridge.fri.faults import FaultConfig, FaultInjector, NetworkEmulator
+from lwr4_fri_bridge.sim.faults import FaultConfig, FaultInjector, NetworkEmulator
 import pytest
 
 

@@ -17,12 +17,12 @@ from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.fri.handshake import (FallbackReason, KrlPhase, PHASE_INDEX, REASON_INDEX,
                                            REQUEST_INDEX, SESSIONS_INDEX)
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
-from lwr4_fri_bridge.fri.simulator import RobotSimulator, SimulatorConfig
 from lwr4_fri_bridge.robot_types import FriQuality, FriState, LWR4_LIMITS
+from lwr4_fri_bridge.sim.simulator import RobotSimulator, SimulatorConfig
 import numpy as np
 import pytest
 
-SIM = [sys.executable, '-m', 'lwr4_fri_bridge.fri.simulator']
+SIM = [sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator']
 START_TIMEOUT_S = 20.0  # interpreter and numpy start-up on a loaded machine
 RECV_TIMEOUT_S = 1.0
 PHASE_TIMEOUT_S = 5.0

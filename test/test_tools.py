@@ -7,8 +7,8 @@ from pathlib import Path
 
 from lwr4_fri_bridge.errors import ConfigError
 from lwr4_fri_bridge.kinematics import forward_kinematics, inverse_kinematics
-from lwr4_fri_bridge.pose import matrix_from_xyzabc
-from lwr4_fri_bridge.tools import load_tool_config, tool_config_from_params, ToolConfig
+from lwr4_fri_bridge.kinematics.pose import matrix_from_xyzabc
+from lwr4_fri_bridge.kinematics.tools import load_tool_config, tool_config_from_params, ToolConfig
 import numpy as np
 import pytest
 

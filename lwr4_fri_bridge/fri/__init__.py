@@ -1,3 +1,10 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
-"""FRI 1.0 wire protocol, the remote-side UDP endpoint and the KRC simulator (no ROS)."""
+"""
+The FRI 1.0 wire and the PC end of it (standard library only, no ROS, no numpy).
+
+``protocol`` is the one home of the datagram layout (916-byte measurement, 376-byte command);
+``handshake`` the KRL handshake constants both ends share; ``endpoint`` the PC-side UDP
+endpoint; ``remote_demo`` a minimal mirroring remote. May import only the ground floor
+(``errors``, ``robot_types``, ``realtime``).
+"""

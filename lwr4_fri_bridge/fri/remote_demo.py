@@ -59,7 +59,7 @@ def run(cycle_ms: int, move_deg: float, move_s: float, timeout_s: float) -> int:
     """
     endpoint = FriEndpoint('127.0.0.1', 0)
     port = endpoint.address[1]
-    sim = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.fri.simulator',
+    sim = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator',
                             '--remote', f'127.0.0.1:{port}', '--cycle-ms', str(cycle_ms)])
     printer = _Printer(time.monotonic())
     print(f'simulator pid {sim.pid} streaming to 127.0.0.1:{port} every {cycle_ms} ms',

@@ -1,0 +1,9 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The control loop: the FRI session that answers every measurement, and its API.
+
+The loop runs in a thread or in a process of its own and is driven through
+``client.LoopClient`` with goal handles. May import the ground floor, ``fri``,
+``kinematics`` and ``motion``; never rclpy.
+"""

@@ -1,0 +1,580 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The thread-safe API over a running control loop, in this process or in a child process.
+
+:class:`LoopClient` is what the layers above use (the ROS node, the CLIs, tests). Every
+motion call validates its input, does the heavy planning in the caller's thread (inverse
+kinematics of a PTP goal, validation of a LIN path) and posts a small request; it returns a
+:class:`MotionHandle` that completes, fails or is cancelled. Callers never touch the socket.
+
+Two transports carry requests in and snapshots/goal updates out:
+
+* :class:`ThreadTransport` runs the :class:`ControlLoop` in a thread of this process;
+* :class:`ProcessTransport` runs it in a child process of its own, so that the interpreter
+  lock of this process (ROS callbacks, publishing at 1 kHz) never delays an answer to the
+  KRC. Events come back over a non-blocking Unix datagram socket: the loop drops a snapshot
+  rather than wait, and keeps goal updates until they are sent.
+
+Listeners registered with :meth:`LoopClient.add_listener` get every snapshot in the
+transport's dispatcher thread, in order.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+import itertools
+import math
+import os
+import pickle
+import socket
+import subprocess
+import sys
+import threading
+import time
+from typing import Callable
+
+from lwr4_fri_bridge import kinematics
+from lwr4_fri_bridge.errors import BridgeError, EndpointError, MotionError
+from lwr4_fri_bridge.loop.control import ControlLoop, LoopConfig
+from lwr4_fri_bridge.loop.messages import (GoalStatus, GoalUpdate, LoopState, MotionKind, Request,
+                                           RequestKind, Snapshot)
+from lwr4_fri_bridge.motion import cartesian_step, MotionLimits, plan_linear, Setpoint
+from lwr4_fri_bridge.motion.common import check_within
+from lwr4_fri_bridge.motion.trajectory import plan_trajectory
+from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, N_JOINTS
+
+Listener = Callable[[Snapshot], None]
+_POLL_S = 0.0005
+#: Poses in the path returned with a PTP or LIN goal.
+PATH_SAMPLES = 25
+Rows = tuple[float, ...]
+
+
+class MotionHandle:
+    """
+    The caller's view of one goal: completes, fails or is cancelled.
+
+    The loop never waits on it: it only posts updates, and :meth:`wait` polls.
+    """
+
+    def __init__(self, goal_id: int, client: LoopClient | None = None) -> None:
+        """Start as PENDING."""
+        self.goal_id = goal_id
+        self.status = GoalStatus.PENDING
+        self.reason = ''
+        self._client = client
+
+    @property
+    def done(self) -> bool:
+        """Return True once the goal succeeded, failed or was cancelled."""
+        return self.status.done
+
+    @property
+    def succeeded(self) -> bool:
+        """Return True if the goal was reached."""
+        return self.status is GoalStatus.SUCCEEDED
+
+    def wait(self, timeout_s: float | None = None) -> GoalStatus:
+        """
+        Wait until the goal is done or the timeout passes.
+
+        :param timeout_s: seconds, or None to wait for ever
+        :return: the status at return
+        """
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while not self.status.done and (deadline is None or time.monotonic() < deadline):
+            time.sleep(0.002)
+        return self.status
+
+    def cancel(self) -> None:
+        """Stop the arm (jerk-limited) if this goal is still running."""
+        if self._client is not None and not self.done:
+            self._client.stop()
+
+    def _update(self, status: GoalStatus, reason: str) -> None:
+        if not self.status.done:
+            self.reason = reason
+            self.status = status
+
+    def __repr__(self) -> str:
+        """Show id, status and reason."""
+        return f'MotionHandle({self.goal_id}, {self.status.name}, {self.reason!r})'
+
+
+class _Dispatch:
+    """Shared event handling of both transports: handles, latest snapshot, listeners."""
+
+    def __init__(self) -> None:
+        self.latest: Snapshot | None = None
+        self.handles: dict[int, MotionHandle] = {}
+        self.listeners: list[Listener] = []
+        self.dropped = 0
+
+    def apply(self, event: object) -> None:
+        if type(event) is Snapshot:
+            self.latest = event
+            for listener in self.listeners:
+                listener(event)
+        elif type(event) is GoalUpdate:
+            handle = self.handles.get(event.goal_id)
+            if handle is not None:
+                handle._update(event.status, event.reason)
+                if handle.done:
+                    del self.handles[event.goal_id]
+
+
+#: Interpreter switch interval while a loop thread runs, s (CPython's default is 5 ms).
+THREAD_SWITCH_INTERVAL_S = 1e-4
+
+
+class ThreadTransport:
+    """
+    Run the control loop in a thread of this process.
+
+    Planning (IK, LIN validation) in another thread of this process holds the interpreter
+    lock for long stretches; CPython hands it over only every switch interval, 5 ms by
+    default, longer than a 1 ms FRI cycle. While a thread transport exists the interval is
+    lowered to :data:`THREAD_SWITCH_INTERVAL_S` for the whole process (restored on close).
+    Prefer :class:`ProcessTransport` next to anything busy, such as ROS.
+    """
+
+    def __init__(self, config: LoopConfig) -> None:
+        """Bind the FRI socket and start the loop and the dispatcher threads."""
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch_interval, THREAD_SWITCH_INTERVAL_S))
+        self.dispatch = _Dispatch()
+        self._events: deque[object] = deque()
+        self._loop = ControlLoop(config, self._events.append)
+        self._running = True
+        self._loop.start()
+        self._thread = threading.Thread(target=self._pump, name='lwr4_dispatch', daemon=True)
+        self._thread.start()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """Return the FRI socket's (address, port)."""
+        return self._loop.address
+
+    def post(self, request: Request) -> None:
+        """Hand a request to the loop."""
+        self._loop.post(request)
+
+    def _pump(self) -> None:
+        events = self._events
+        while self._running:
+            if not events:
+                time.sleep(_POLL_S)
+                continue
+            while events:
+                self.dispatch.apply(events.popleft())
+
+    def close(self) -> None:
+        """Stop the loop and the dispatcher; never raises."""
+        self._loop.stop()
+        self._running = False
+        self._thread.join(2.0)
+        while self._events:
+            self.dispatch.apply(self._events.popleft())
+        sys.setswitchinterval(self._switch_interval)
+
+
+class ProcessTransport:
+    """Run the control loop in a child process (its own interpreter lock)."""
+
+    def __init__(self, config: LoopConfig, *, start_timeout_s: float = 20.0) -> None:
+        """
+        Start the loop process and wait until its FRI socket is bound.
+
+        :raises EndpointError: the child could not bind or did not start in time
+        """
+        self.dispatch = _Dispatch()
+        req_parent, req_child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        evt_parent, evt_child = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+        evt_parent.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        fds = (req_child.fileno(), evt_child.fileno())
+        # A fresh interpreter (not multiprocessing): nothing of this process is re-imported.
+        self._process = subprocess.Popen(
+            [sys.executable, '-m', 'lwr4_fri_bridge.loop.process', str(fds[0]), str(fds[1])],
+            stdin=subprocess.PIPE, pass_fds=fds)
+        self._process.stdin.write(pickle.dumps(config, pickle.HIGHEST_PROTOCOL))
+        self._process.stdin.close()
+        req_child.close()
+        evt_child.close()
+        self._requests = req_parent
+        self._events = evt_parent
+        self._events.settimeout(start_timeout_s)
+        try:
+            kind, value = pickle.loads(self._events.recv(65536))
+        except (OSError, EOFError, pickle.UnpicklingError) as err:
+            self.close()
+            raise EndpointError(f'the control loop process did not start: {err}') from err
+        if kind == 'error':
+            self.close()
+            raise EndpointError(value)
+        self._address = tuple(value)
+        self._events.settimeout(0.2)
+        self._running = True
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._pump, name='lwr4_dispatch', daemon=True)
+        self._thread.start()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """Return the FRI socket's (address, port) in the loop process."""
+        return self._address
+
+    @property
+    def pid(self) -> int:
+        """Return the process id of the loop process."""
+        return self._process.pid
+
+    def post(self, request: Request) -> None:
+        """Send a request to the loop process."""
+        data = pickle.dumps(request, pickle.HIGHEST_PROTOCOL)
+        with self._lock:
+            try:
+                self._requests.sendall(len(data).to_bytes(4, 'little') + data)
+            except OSError as err:
+                raise MotionError(f'the control loop process is gone: {err}') from err
+
+    def _pump(self) -> None:
+        while self._running:
+            try:
+                data = self._events.recv(65536)
+            except socket.timeout:
+                if self._process.poll() is not None:
+                    break
+                continue
+            except OSError:
+                break
+            self.dispatch.apply(pickle.loads(data))
+        for handle in list(self.dispatch.handles.values()):
+            handle._update(GoalStatus.FAILED, 'the control loop process ended')
+
+    def close(self) -> None:
+        """End the loop process and the dispatcher; never raises."""
+        self._running = False
+        try:
+            self._requests.close()
+        except OSError:
+            pass
+        try:
+            self._process.wait(3.0)
+        except subprocess.TimeoutExpired:
+            self._process.terminate()
+            self._process.wait(2.0)
+        thread = getattr(self, '_thread', None)
+        if thread is not None:
+            thread.join(2.0)
+        self._events.close()
+
+
+class LoopClient:
+    """
+    Thread-safe motion API over a control loop.
+
+    :param transport: a :class:`ThreadTransport` or :class:`ProcessTransport`
+    :param config: the loop's configuration (limits and tools are needed for planning)
+    """
+
+    def __init__(self, transport: ThreadTransport | ProcessTransport,
+                 config: LoopConfig) -> None:
+        """Wrap a started transport."""
+        self._transport = transport
+        self.config = config
+        self._ids = itertools.count(1)
+        self._override = 1.0
+        self._tool = config.active_tool
+        self._limits = config.limits
+
+    @classmethod
+    def in_thread(cls, config: LoopConfig) -> LoopClient:
+        """Start a loop in a thread of this process."""
+        return cls(ThreadTransport(config), config)
+
+    @classmethod
+    def in_process(cls, config: LoopConfig) -> LoopClient:
+        """Start a loop in a child process."""
+        return cls(ProcessTransport(config), config)
+
+    # -- state ---------------------------------------------------------------------------
+    @property
+    def address(self) -> tuple[str, int]:
+        """Return the FRI socket's (address, port)."""
+        return self._transport.address
+
+    @property
+    def pid(self) -> int:
+        """Return the process id the loop runs in (this one for a thread loop)."""
+        return getattr(self._transport, 'pid', os.getpid())
+
+    def latest(self) -> Snapshot | None:
+        """Return the newest snapshot (None before the first measurement)."""
+        return self._transport.dispatch.latest
+
+    def add_listener(self, listener: Listener) -> None:
+        """Call ``listener(snapshot)`` for every snapshot, in the dispatcher thread."""
+        self._transport.dispatch.listeners.append(listener)
+
+    def wait_for(self, predicate: Callable[[Snapshot], bool], timeout_s: float) -> Snapshot:
+        """
+        Wait until the latest snapshot satisfies ``predicate``.
+
+        :raises TimeoutError: with the last state seen
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            snap = self.latest()
+            if snap is not None and predicate(snap):
+                return snap
+            time.sleep(0.002)
+        snap = self.latest()
+        state = 'no snapshot' if snap is None else f'state {snap.state.name}'
+        raise TimeoutError(f'condition not met within {timeout_s:g} s ({state})')
+
+    # -- motion API ------------------------------------------------------------------------
+    def move_joints(self, q: object) -> MotionHandle:
+        """
+        Move to a joint goal (jerk-limited, all joints synchronised).
+
+        :param q: seven joint angles, rad, FRI order
+        :raises ValueError: wrong length or non-finite values
+        :raises JointLimitError: a value outside the joint limits (with the margin)
+        """
+        goal = self._check_joints(q)
+        return self._post(RequestKind.MOVE_JOINTS, (goal, None))
+
+    def step_joints(self, increment: object, *, speed: float | None = None) -> MotionHandle:
+        """
+        Step jog: move the joints by ``increment`` (rad) at joint speeds up to ``speed``.
+
+        :param increment: seven increments, rad, FRI order (zeros for joints that stay)
+        :param speed: cap on every joint speed, rad/s (None: the limits)
+        :raises ValueError: malformed increment or speed
+        :raises JointLimitError: the goal lies outside the joint range
+        """
+        inc = _finite_vector(increment, N_JOINTS, 'joint increment')
+        if speed is not None and not (math.isfinite(speed) and speed > 0.0):
+            raise ValueError(f'step speed must be a positive number of rad/s, got {speed!r}')
+        goal = self._check_joints([a + b for a, b in zip(self._seed(), inc)])
+        return self._post(RequestKind.MOVE_JOINTS, (goal, speed))
+
+    def step_cartesian(self, translation_m: object = (0.0, 0.0, 0.0),
+                       rotation_rad: object = (0.0, 0.0, 0.0), *, frame: str = 'base',
+                       speed: float | None = None, tool: str | None = None) -> MotionHandle:
+        """
+        Step jog of the TCP: a straight line by a translation and a rotation vector.
+
+        :param translation_m: TCP displacement, m, in base or tool axes
+        :param rotation_rad: rotation vector about the TCP, rad, in base or tool axes
+        :param frame: ``'base'`` or ``'tool'``
+        :param speed: TCP speed cap, m/s (None: the limits)
+        :raises MotionError: the arm is moving, or the step cannot be done (reason given)
+        """
+        snap = self._snapshot()
+        if snap.motion is not MotionKind.IDLE:
+            raise MotionError(f'a Cartesian step needs the arm at rest; it is executing a '
+                              f'{snap.motion.name.lower()} motion (stop it or wait)')
+        motion = cartesian_step(self._limits, snap.dt, Setpoint.at_rest(self._seed()),
+                                translation_m, rotation_rad, frame=frame,
+                                tool=self._tool_matrix(tool), speed=speed,
+                                override=self._override)
+        return self._post(RequestKind.MOVE_LINEAR, motion)
+
+    def move_pose(self, pose: object, *, tool: str | None = None,
+                  elbow_angle: float | None = None, with_path: bool = False
+                  ) -> MotionHandle | tuple[MotionHandle, list[Rows]]:
+        """
+        Move PTP to a Cartesian pose: IK at the goal, then a joint move.
+
+        The IK takes the branch nearest the current joints (weighted, A1 costs most).
+
+        :param pose: 4x4 base -> TCP transform, metres
+        :param tool: tool name (default: the active tool)
+        :param elbow_angle: hold this arm angle, rad (default: stay near the current one)
+        :param with_path: also return the TCP path (3x4 row-major frames) of the joint move
+        :raises KinematicsError: unreachable or outside the joint limits
+        """
+        seed = self._seed()
+        tool_matrix = self._tool_matrix(tool)
+        q = tuple(float(v) for v in kinematics.inverse_kinematics(
+            pose, seed, tool=tool_matrix, elbow_angle=elbow_angle))
+        handle = self.move_joints(q)
+        if not with_path:
+            return handle
+        path = []
+        for k in range(PATH_SAMPLES):
+            w = k / (PATH_SAMPLES - 1)
+            qk = [a + w * (b - a) for a, b in zip(seed, q)]
+            frame = kinematics.forward_kinematics(qk, tool_matrix)
+            path.append(tuple(float(v) for v in frame[:3].reshape(-1)))
+        return handle, path
+
+    def move_linear(self, pose: object, *, tool: str | None = None, with_path: bool = False
+                    ) -> MotionHandle | tuple[MotionHandle, list[Rows]]:
+        """
+        Move the TCP on a straight line (orientation by slerp) to ``pose``.
+
+        The whole path is validated here, before anything moves; the arm must be at rest.
+        The elbow angle is held if that stays within the joint limits, else it turns
+        smoothly along the path (:func:`~lwr4_fri_bridge.motion.plan_linear`).
+
+        :param pose: 4x4 base -> TCP transform, metres
+        :param tool: tool name (default: the active tool)
+        :param with_path: also return the straight TCP path (3x4 row-major frames)
+        :raises MotionError: the arm is moving, or the path cannot be done (the reason says
+            where and why)
+        :raises KinematicsError: a point of the path is unreachable or out of the joint range
+        """
+        snap = self._snapshot()
+        if snap.motion is not MotionKind.IDLE:
+            raise MotionError(f'LIN needs the arm at rest; it is executing a '
+                              f'{snap.motion.name.lower()} motion (stop it or wait)')
+        motion = plan_linear(self._limits, snap.dt, Setpoint.at_rest(self._seed()), pose,
+                             tool=self._tool_matrix(tool), override=self._override)
+        handle = self._post(RequestKind.MOVE_LINEAR, motion)
+        if not with_path:
+            return handle
+        path = [tuple(float(v) for v in motion.pose_at(k / (PATH_SAMPLES - 1))[:3].reshape(-1))
+                for k in range(PATH_SAMPLES)]
+        return handle, path
+
+    def move_trajectory(self, points: list[tuple[tuple[float, ...], float]],
+                        velocities: list[tuple[float, ...]] | None = None) -> MotionHandle:
+        """
+        Execute a joint trajectory through timed waypoints from the current position.
+
+        :param points: ``(positions rad, time_from_start s)`` per waypoint, FRI order
+        :param velocities: optional waypoint velocities, rad/s
+        :raises MotionError: refused (the reason names segment, joint and time needed)
+        :raises JointLimitError: a waypoint outside the joint range
+        """
+        snap = self._snapshot()
+        if snap.motion is not MotionKind.IDLE:
+            raise MotionError(f'a trajectory needs the arm at rest; it is executing a '
+                              f'{snap.motion.name.lower()} motion (stop it or wait)')
+        plan = plan_trajectory(self._seed(), points, self._limits, override=self._override,
+                               velocities=velocities)
+        return self._post(RequestKind.MOVE_TRAJECTORY, plan)
+
+    def stream_joints(self, q: object) -> None:
+        """Set a streamed joint target (e.g. 30-200 Hz), followed smoothly at the FRI rate."""
+        self._transport.post(Request(RequestKind.STREAM_JOINTS, 0, self._check_joints(q)))
+
+    def jog_joints(self, velocities: object) -> None:
+        """Jog with joint velocities (rad/s); repeat within the dead-man time to keep going."""
+        v = _finite_vector(velocities, N_JOINTS, 'joint velocities')
+        limits = self._limits.velocity
+        for i, (vi, lim) in enumerate(zip(v, limits)):
+            if abs(vi) > lim:
+                raise ValueError(f'jog speed {vi:.3f} rad/s of {JOINT_NAMES_FRI[i]} exceeds '
+                                 f'its limit {lim:.3f} rad/s')
+        self._transport.post(Request(RequestKind.JOG_JOINTS, 0, v))
+
+    def jog_cartesian(self, twist: object, frame: str = 'base') -> None:
+        """
+        Jog the TCP with a twist (vx, vy, vz in m/s, wx, wy, wz in rad/s).
+
+        :param frame: ``'base'`` or ``'tool'`` (the twist's coordinates)
+        """
+        if frame not in ('base', 'tool'):
+            raise ValueError(f"jog frame must be 'base' or 'tool', got {frame!r}")
+        t = _finite_vector(twist, 6, 'twist')
+        self._transport.post(Request(RequestKind.JOG_CARTESIAN, 0, (t, frame)))
+
+    def stop(self) -> MotionHandle:
+        """Stop any motion, time-optimal and jerk-limited; the handle completes at rest."""
+        return self._post(RequestKind.STOP, None)
+
+    def set_override(self, override: float) -> MotionHandle:
+        """
+        Set the speed override applied to every motion.
+
+        :param override: 0.01 .. 1.0
+        :raises ValueError: outside that range
+        """
+        value = float(override)
+        if not 0.01 <= value <= 1.0:
+            raise ValueError(f'speed override {value} is outside 0.01 .. 1.0 (1% .. 100%)')
+        self._override = value
+        return self._post(RequestKind.SET_OVERRIDE, value)
+
+    def set_tool(self, name: str) -> MotionHandle:
+        """Make ``name`` the active tool (reported TCP, Cartesian jog)."""
+        if name not in self.config.tools:
+            raise ValueError(f'unknown tool {name!r}; known tools: {sorted(self.config.tools)}')
+        self._tool = name
+        return self._post(RequestKind.SET_TOOL, name)
+
+    def set_limits(self, limits: MotionLimits) -> MotionHandle:
+        """
+        Use new motion limits from the next motion on (the running one keeps its own).
+
+        :raises ValueError: a limit above the datasheet or not positive
+        """
+        if not isinstance(limits, MotionLimits):
+            raise ValueError(f'limits must be a MotionLimits, got {limits!r}')
+        for i, (v, v_max) in enumerate(zip(limits.velocity, self.config.limits.velocity)):
+            if v > v_max * (1.0 + 1e-12):
+                raise ValueError(f'joint {JOINT_NAMES_FRI[i]} speed limit {v:.4f} rad/s is '
+                                 f'above the datasheet speed {v_max:.4f} rad/s')
+        self._limits = limits
+        return self._post(RequestKind.SET_LIMITS, limits)
+
+    def request_command_mode(self, enable: bool) -> MotionHandle:
+        """Ask the KRL program for command mode (True) or hand the arm back (False)."""
+        return self._post(RequestKind.COMMAND_MODE, bool(enable))
+
+    def close(self) -> None:
+        """Stop the loop; never raises."""
+        self._transport.close()
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _post(self, kind: RequestKind, payload: object) -> MotionHandle:
+        handle = MotionHandle(next(self._ids), self)
+        self._transport.dispatch.handles[handle.goal_id] = handle
+        try:
+            self._transport.post(Request(kind, handle.goal_id, payload))
+        except BridgeError:
+            del self._transport.dispatch.handles[handle.goal_id]
+            raise
+        return handle
+
+    def _snapshot(self) -> Snapshot:
+        snap = self.latest()
+        if snap is None:
+            raise MotionError('no measurement from the KRC yet: the arm position is unknown')
+        return snap
+
+    def _seed(self) -> tuple[float, ...]:
+        snap = self._snapshot()
+        if snap.state is LoopState.COMMAND:
+            return snap.q_cmd
+        return snap.q_krc_cmd
+
+    def _tool_matrix(self, tool: str | None):
+        name = self._tool if tool is None else tool
+        if name not in self.config.tools:
+            raise ValueError(f'unknown tool {name!r}; known tools: {sorted(self.config.tools)}')
+        rows = self.config.tools[name]
+        if rows is None:
+            return None
+        return (rows[0:4], rows[4:8], rows[8:12], (0.0, 0.0, 0.0, 1.0))
+
+    def _check_joints(self, q: object) -> tuple[float, ...]:
+        goal = _finite_vector(q, N_JOINTS, 'joint goal')
+        check_within(goal, self._limits.lower, self._limits.upper, 'joint goal')
+        return goal
+
+
+def _finite_vector(values: object, n: int, what: str) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in values)  # type: ignore[union-attr]
+    except (TypeError, ValueError) as err:
+        raise ValueError(f'{what} must be {n} numbers, got {values!r}') from err
+    if len(out) != n:
+        raise ValueError(f'{what} must have {n} values, got {len(out)}')
+    if not all(math.isfinite(v) for v in out):
+        raise ValueError(f'{what} must be finite, got {out}')
+    return out

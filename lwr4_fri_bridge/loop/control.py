@@ -1,0 +1,782 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The control loop: one thread owns the FRI endpoint and answers every measurement.
+
+The robot paces the loop. Each cycle it blocks on the next measurement, drains the request
+mailbox, decides the command (mirror the KRC outside command mode; otherwise step the
+active motion), passes it through the command guard and sends it. Only then does it do
+the bookkeeping that the answer does not depend on: the velocity estimate, forward
+kinematics of the measured joints, and the immutable :class:`Snapshot` handed to the
+``outlet`` callable (a latest-value slot, a deque or a socket: it must never block).
+
+States (:class:`LoopState`): WAITING for the KRC -> MONITOR (mirror) -> REQUESTING (asked
+the KRL program for command mode through ``$FRI_FRM_INT[1]``; still mirroring) ->
+COMMAND (our commands move the arm; the first one is exactly the KRC's current command) ->
+FAULTED when the KRC falls back to monitor mode by itself (the active goal fails with
+the reason; the request goes to 0; once the KRL program is back to waiting the loop is in
+MONITOR again and the next goal starts a clean session). A link timeout (no measurement
+for ``link_timeout_s``) fails the goal as well and returns to WAITING.
+
+Requests (:class:`Request`) are posted from any thread with :meth:`ControlLoop.post`: a
+``collections.deque`` append, so the loop takes no lock it could wait on. Goals report
+back through :class:`GoalUpdate` events on the same outlet. Heavy work (inverse kinematics
+of a PTP goal, validating a LIN path) is done by the caller before posting; the loop only
+executes.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+import gc
+import math
+import threading
+import time
+from typing import Callable
+
+from lwr4_fri_bridge.errors import BridgeError, EndpointError, MotionError
+from lwr4_fri_bridge.fri import handshake
+from lwr4_fri_bridge.fri.endpoint import FriEndpoint
+from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
+from lwr4_fri_bridge.kinematics import chain
+from lwr4_fri_bridge.loop.messages import (GoalStatus, GoalUpdate, LoopState, MotionKind, Request,
+                                           RequestKind, Snapshot)
+from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointMotion, JointStream,
+                                    MotionLimits, Setpoint)
+from lwr4_fri_bridge.motion.common import check_planned_start
+from lwr4_fri_bridge.robot_types import FriQuality, N_JOINTS
+
+Outlet = Callable[[object], None]
+
+_MAX_CATCH_UP_STEPS = 5
+#: With ``manage_gc``: collect the youngest generation every this many cycles.
+GC_YOUNG_EVERY = 50
+#: With ``manage_gc``: a full collection outside command mode every this many cycles.
+GC_FULL_EVERY = 5000
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """
+    Settings of the control loop.
+
+    :param bind_address: local address of the FRI socket
+    :param port: local UDP port (49938 by default; 0 picks a free one)
+    :param krc_address: accept measurements only from this IP (None: from anyone)
+    :param link_timeout_s: no measurement for this long counts as a lost link, s
+    :param command_mode_timeout_s: how long a goal waits for command mode, s
+    :param velocity_cutoff_hz: cut-off of the low-pass on the joint velocity estimate, Hz
+    :param limits: motion limits (velocity, acceleration, jerk, Cartesian, margins)
+    :param tools: tool name -> flange-to-TCP transform as 12 floats (3x4 row-major), or
+        None for the bare flange
+    :param active_tool: the tool whose pose is reported and used for Cartesian motion
+    :param jog_timeout_s: dead-man time of jogging, s
+    :param stream_timeout_s: a streamed target older than this is treated as ended, s
+    :param realtime_priority: SCHED_FIFO priority (1..99) the loop process asks for, 0 for
+        normal scheduling at ``nice``; without the permission (root or CAP_SYS_NICE) it
+        runs at normal priority
+    :param nice: the nice value (-20..19) the loop process asks for when
+        ``realtime_priority`` is 0 (measured: -20 beats SCHED_FIFO on a VM, see
+        :func:`~lwr4_fri_bridge.realtime.raise_priority`)
+    :param cpu_wake_latency_us: the loop process holds this limit on CPU wake-up from idle
+        (:class:`~lwr4_fri_bridge.realtime.CpuWakeLatency`, ``/dev/cpu_dma_latency``) while
+        it runs, us; 0 keeps idle CPUs polling (fastest answers, more power), -1 leaves
+        the idle states alone; without the permission nothing changes
+    :param early_answer: in command mode, compute the next command right after an answer
+        and let the endpoint send it the moment the next measurement arrives (if that one is
+        in order, in command mode, drives on; otherwise the cycle runs as usual). Requests
+        then take effect one cycle later; the stream is the same.
+    :param manage_gc: take the cyclic garbage collector out of the cycle: automatic
+        collection off, the young generation collected right after an answer every
+        ``GC_YOUNG_EVERY`` cycles, full collections only outside command mode. A full
+        collection over a LIN's tables takes milliseconds, longer than a cycle. Set by the
+        loop process, which owns its interpreter; a thread loop leaves the GC alone.
+    """
+
+    bind_address: str = '0.0.0.0'
+    port: int = 49938
+    krc_address: str | None = None
+    link_timeout_s: float = 0.1
+    command_mode_timeout_s: float = 5.0
+    velocity_cutoff_hz: float = 30.0
+    limits: MotionLimits = field(default_factory=MotionLimits.default)
+    tools: dict[str, tuple[float, ...] | None] = field(
+        default_factory=lambda: {'flange': None})
+    active_tool: str = 'flange'
+    jog_timeout_s: float = 0.1
+    stream_timeout_s: float = 0.1
+    realtime_priority: int = 0
+    nice: int = -20
+    cpu_wake_latency_us: int = 0
+    early_answer: bool = True
+    manage_gc: bool = False
+
+    def __post_init__(self) -> None:
+        """Reject settings the loop cannot run with."""
+        if not 0.0 < self.link_timeout_s <= 10.0:
+            raise ValueError(f'link_timeout_s {self.link_timeout_s} is outside (0, 10] s')
+        if not 0.0 < self.command_mode_timeout_s <= 600.0:
+            raise ValueError(f'command_mode_timeout_s {self.command_mode_timeout_s} is '
+                             'outside (0, 600] s')
+        if not 0.0 < self.velocity_cutoff_hz <= 500.0:
+            raise ValueError(f'velocity_cutoff_hz {self.velocity_cutoff_hz} is outside '
+                             '(0, 500] Hz')
+        if not 0 <= self.realtime_priority <= 99:
+            raise ValueError(f'realtime_priority {self.realtime_priority} is outside 0..99')
+        if not -20 <= self.nice <= 19:
+            raise ValueError(f'nice {self.nice} is outside -20..19')
+        if not -1 <= self.cpu_wake_latency_us <= 100_000:
+            raise ValueError(f'cpu_wake_latency_us {self.cpu_wake_latency_us} is outside '
+                             '-1 (leave alone) .. 100000 us')
+        if self.active_tool not in self.tools:
+            raise ValueError(f'active tool {self.active_tool!r} is not one of '
+                             f'{sorted(self.tools)}')
+
+
+#: Requests whose motion must start at rest (a running motion is stopped first).
+_NEEDS_REST = (RequestKind.MOVE_LINEAR, RequestKind.JOG_CARTESIAN, RequestKind.MOVE_TRAJECTORY)
+
+
+def _reason_text(msr: MeasurementPacket) -> str:
+    if msr.power == 0:
+        return 'the drives were switched off'
+    code = msr.krl_int[handshake.REASON_INDEX - 1]
+    try:
+        name = handshake.FallbackReason(code).name.lower().replace('_', ' ')
+    except ValueError:
+        name = f'reason code {code}'
+    return f'the KRC fell back to monitor mode ({name})'
+
+
+class ControlLoop:
+    """
+    The 1 kHz loop around one :class:`FriEndpoint`.
+
+    :param config: loop settings
+    :param outlet: called with every :class:`Snapshot` and :class:`GoalUpdate`; must not block
+    :param endpoint: an endpoint to use instead of binding one from ``config`` (tests)
+    """
+
+    def __init__(self, config: LoopConfig, outlet: Outlet, *,
+                 endpoint: FriEndpoint | None = None) -> None:
+        """Bind the endpoint (unless given) and prepare the motion objects."""
+        self.config = config
+        self._outlet = outlet
+        self._endpoint = endpoint or FriEndpoint(config.bind_address, config.port,
+                                                 krc_address=config.krc_address)
+        self._inbox: deque[Request] = deque()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._state = LoopState.WAITING
+        self._dt = 0.0
+        self._limits = config.limits
+        self._pending_limits: MotionLimits | None = None
+        self._deferred: Request | None = None
+        self._guard: CommandGuard | None = None
+        self._motion: object | None = None
+        self._motion_kind = MotionKind.IDLE
+        self._goal_id = 0
+        self._pending: Request | None = None
+        self._want_command = False
+        self._request_t = 0.0
+        self._override = 1.0
+        self._tool_name = config.active_tool
+        self._tool = config.tools[config.active_tool]
+        self._setpoint: Setpoint | None = None
+        self._q_sent: tuple[float, ...] = (0.0,) * N_JOINTS
+        self._fault = ''
+        self._cycle = 0
+        self._timeouts = 0
+        self._guard_trips = 0
+        self._guard_rule = 'none'
+        self._q_prev: tuple[float, ...] | None = None
+        self._qd: list[float] = [0.0] * N_JOINTS
+        self._last_rx_ns = 0
+        self._rx_period_s = 0.0
+        self._lost_seen = 0
+        self._velocity_alpha = 0.0
+        self._leave_after_stop = False
+        self._armed: tuple[float, ...] | None = None
+        # Goal updates found while preparing the next command wait until it is sent.
+        self._held_updates: list[GoalUpdate] | None = None
+
+    # -- public, thread-safe -----------------------------------------------------------
+    @property
+    def address(self) -> tuple[str, int]:
+        """Return the (address, port) the FRI socket is bound to."""
+        return self._endpoint.address
+
+    def post(self, request: Request) -> None:
+        """Hand a request to the loop (any thread; never blocks)."""
+        self._inbox.append(request)
+        if request.kind is RequestKind.SHUTDOWN:
+            self._stop.set()  # also when no measurement arrives to drain the inbox
+
+    def warm_up(self) -> None:
+        """
+        Exercise every motion type once before the first measurement.
+
+        The first construction of a Ruckig planner and the first IK, guard and stop cost
+        milliseconds (lazy initialisation); paid here, they cannot delay an answer later.
+        """
+        start = Setpoint.at_rest((0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0))
+        guard = CommandGuard(self._limits, 0.001)
+        guard.reset(start.q)
+        target = (0.1, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0)
+        motions = [JointMotion(self._limits, 0.001, start, target),
+                   JointStream(self._limits, 0.001, start),
+                   JointJog(self._limits, 0.001, start),
+                   CartesianJog(self._limits, 0.001, start)]
+        motions[1].set_target(target)
+        motions[2].command((0.1,) * N_JOINTS)
+        motions[3].command((0.01, 0.0, 0.0, 0.0, 0.0, 0.0))
+        for motion in motions:
+            for _ in range(3):
+                guard.check(motion.step().q)
+            motion.stop()
+            motion.step()
+            guard.reset(start.q)
+
+    def start(self) -> None:
+        """Run the loop in a daemon thread."""
+        self._thread = threading.Thread(target=self.run, name='lwr4_fri_loop', daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 2.0) -> None:
+        """Ask the loop to end, wait for its thread and close the socket; never raises."""
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout_s)
+        self._endpoint.close()
+
+    def run(self) -> None:
+        """Answer measurements until :meth:`stop` or a SHUTDOWN request."""
+        endpoint = self._endpoint
+        if self.config.manage_gc:
+            gc.disable()
+        try:
+            while not self._stop.is_set():
+                try:
+                    msr = endpoint.recv(self.config.link_timeout_s)
+                except EndpointError as err:
+                    self._fail_all(f'FRI socket error: {err}')
+                    break
+                if msr is None:
+                    self._on_link_timeout()
+                    continue
+                try:
+                    self._cycle_once(msr)
+                except Exception as err:  # noqa: B902 - the loop must survive any bug
+                    self._on_cycle_error(msr, err)
+        finally:
+            if self.config.manage_gc:
+                gc.enable()
+            self._flush_held()
+            self._state = LoopState.STOPPED
+            self._fail_all('the control loop stopped')
+
+    # -- one cycle ----------------------------------------------------------------------
+    def _cycle_once(self, msr: MeasurementPacket) -> None:
+        endpoint = self._endpoint
+        rx_ns = endpoint.last_receive_ns
+        armed, self._armed = self._armed, None
+        if armed is not None and endpoint.answered_early:
+            # The endpoint sent the command prepared last cycle as the measurement arrived.
+            sent_ns = endpoint.last_answer_ns
+            self._q_sent = armed
+            self._lost_seen = endpoint.stats.lost
+            if self._inbox:
+                self._drain_inbox()
+        else:
+            self._set_dt(msr)
+            steps = 1 + min(endpoint.stats.lost - self._lost_seen, _MAX_CATCH_UP_STEPS)
+            self._lost_seen = endpoint.stats.lost
+            if self._inbox:
+                self._drain_inbox()
+            q = self._decide(msr, steps, armed)
+            endpoint.answer(q)
+            sent_ns = time.perf_counter_ns()
+            self._q_sent = q
+        # The snapshot of what was sent goes out before the goal updates that step made.
+        self._publish(msr, rx_ns, sent_ns)
+        self._flush_held()
+        if self.config.early_answer and self._state is LoopState.COMMAND:
+            self._prepare_next()
+        if self.config.manage_gc:
+            self._collect_garbage()
+
+    def _flush_held(self) -> None:
+        held, self._held_updates = self._held_updates, None
+        for update in held or ():
+            self._outlet(update)
+
+    def _prepare_next(self) -> None:
+        """
+        Step motion and guard once now and arm the endpoint with the result.
+
+        A goal that this step completes is reported only once the step has been sent.
+        """
+        self._held_updates = []
+        q = self._command_step(1)
+        if self._state is LoopState.COMMAND:
+            self._armed = q
+            self._endpoint.arm_answer(q)
+
+    def _collect_garbage(self) -> None:
+        """Young generation now and then; everything only while the KRC is not commanded."""
+        cycle = self._cycle
+        if cycle % GC_FULL_EVERY == 0 and self._state is not LoopState.COMMAND:
+            gc.collect()
+        elif cycle % GC_YOUNG_EVERY == 0:
+            gc.collect(0)
+
+    def _set_dt(self, msr: MeasurementPacket) -> None:
+        dt = round(msr.desired_cmd_sample_time, 6)
+        if not 0.001 <= dt <= 0.1:
+            dt = 0.001 if dt < 0.001 else 0.1
+        if dt != self._dt:
+            # A new FRI cycle time only comes with a new friOpen: start over in monitor mode.
+            self._dt = dt
+            # First-order low-pass of the joint velocity estimate at this cycle time.
+            self._velocity_alpha = 1.0 - math.exp(
+                -2.0 * math.pi * self.config.velocity_cutoff_hz * dt)
+            self._guard = CommandGuard(self._limits, dt)
+            self._motion = None
+            self._motion_kind = MotionKind.IDLE
+            if self._setpoint is not None:
+                self._guard.reset(self._setpoint.q)
+
+    def _decide(self, msr: MeasurementPacket, steps: int,
+                armed: tuple[float, ...] | None = None) -> tuple[float, ...]:
+        """
+        Run the state machine and return the joint command for this measurement.
+
+        ``armed`` is the command prepared for this cycle that the endpoint did not send
+        early (a lost measurement, a change of state): motion and guard already made that
+        step, so it counts as the first of ``steps``.
+        """
+        mirror = must_mirror(msr)
+        state = self._state
+        phase = msr.krl_int[handshake.PHASE_INDEX - 1]
+        if state is LoopState.COMMAND:
+            if mirror:
+                return self._on_fallback(msr)
+            if armed is not None:
+                return armed if steps <= 1 else self._command_step(steps - 1)
+            return self._command_step(steps)
+        if state is LoopState.WAITING:
+            state = self._state = LoopState.MONITOR
+        if state is LoopState.FAULTED:
+            if phase != handshake.KrlPhase.FAULT:
+                self._state = LoopState.MONITOR
+        elif not mirror:
+            # Command mode granted (or started by the KRL program itself): begin exactly at
+            # the KRC's current command, at rest.
+            self._enter_command(msr)
+            return self._command_step(0)
+        elif state is LoopState.MONITOR and self._want_command:
+            self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_COMMAND)
+            self._request_t = time.monotonic()
+            self._state = LoopState.REQUESTING
+        elif state is LoopState.REQUESTING:
+            if not self._want_command:
+                self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
+                self._state = LoopState.MONITOR
+            elif time.monotonic() - self._request_t > self.config.command_mode_timeout_s:
+                self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
+                self._want_command = False
+                self._state = LoopState.MONITOR
+                self._fail_pending(
+                    f'the KRC did not grant command mode within '
+                    f'{self.config.command_mode_timeout_s:g} s (quality '
+                    f'{_quality_name(msr.quality)}, KRL phase {_phase_name(phase)})')
+        q = mirror_joint_position(msr)
+        self._setpoint = None
+        return q
+
+    def _enter_command(self, msr: MeasurementPacket) -> None:
+        q0 = mirror_joint_position(msr)
+        self._state = LoopState.COMMAND
+        self._want_command = True
+        self._fault = ''
+        self._setpoint = Setpoint.at_rest(q0)
+        self._guard.reset(q0)
+        self._motion = None
+        self._motion_kind = MotionKind.IDLE
+        self._deferred = None
+        if self._pending_limits is not None:
+            self._apply_limits()
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            self._start(pending)
+
+    def _command_step(self, steps: int) -> tuple[float, ...]:
+        """
+        Step the active motion and guard each step; return the command to send.
+
+        ``steps`` is 1 plus the number of measurements lost since the last answer: the
+        motion (and the guard's history) advances one step per KRC cycle, so the stream
+        stays smooth in the KRC's time, which bridged the lost cycles by extrapolation.
+        ``steps`` 0 (entering command mode) sends the start setpoint itself.
+        """
+        motion = self._motion
+        guard = self._guard
+        if guard.holding:
+            return self._hold_step()
+        q = self._q_sent
+        for _ in range(max(1, steps)):
+            if motion is not None and steps:
+                self._setpoint = motion.step()
+            q, result = guard.check(self._setpoint.q)
+            if not result.ok:
+                self._guard_trips += 1
+                self._guard_rule = result.rule.name.lower()
+                if result.holding:
+                    self._on_guard_hold(result.message)
+                    return q
+        if motion is not None and motion is self._motion and motion.done:
+            self._finish_motion(motion)
+        return q
+
+    def _hold_step(self) -> tuple[float, ...]:
+        """Let the guard brake on its own; once it is at rest, hold there."""
+        q, _ = self._guard.check(self._guard.position)
+        if self._guard.at_rest:
+            self._guard.reset(q)
+            self._setpoint = Setpoint.at_rest(q)
+        return q
+
+    def _on_guard_hold(self, message: str) -> None:
+        self._motion = None
+        self._motion_kind = MotionKind.IDLE
+        self._deferred = None
+        self._end_goal(GoalStatus.FAILED, f'the command guard stopped the arm: {message}')
+
+    def _finish_motion(self, motion: object) -> None:
+        error = getattr(motion, 'error', '') or getattr(motion, 'blocked', '')
+        self._motion = None
+        # Done means at rest; drop velocity estimates (a Cartesian jog's) below float noise.
+        self._setpoint = Setpoint.at_rest(self._setpoint.q)
+        kind, self._motion_kind = self._motion_kind, MotionKind.IDLE
+        if kind is MotionKind.STOPPING:
+            self._end_goal(GoalStatus.SUCCEEDED, 'stopped')
+        elif error and kind not in (MotionKind.JOG_CARTESIAN,):
+            self._end_goal(GoalStatus.FAILED, error)
+        else:
+            self._end_goal(GoalStatus.SUCCEEDED, 'reached')
+        if self._leave_after_stop:
+            self._leave_command_mode()
+        deferred, self._deferred = self._deferred, None
+        if deferred is not None:
+            self._start(deferred)
+        elif self._pending_limits is not None:
+            self._apply_limits()
+
+    def _leave_command_mode(self) -> None:
+        self._leave_after_stop = False
+        self._want_command = False
+        self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
+
+    def _on_fallback(self, msr: MeasurementPacket) -> tuple[float, ...]:
+        if not self._want_command and msr.power:
+            # We asked for monitor mode ourselves: a normal end of the session.
+            self._state = LoopState.MONITOR
+            self._setpoint = None
+            return mirror_joint_position(msr)
+        reason = _reason_text(msr)
+        self._fault = reason
+        self._state = LoopState.FAULTED
+        self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
+        self._want_command = False
+        self._motion = None
+        self._motion_kind = MotionKind.IDLE
+        self._setpoint = None
+        self._fail_all(reason)
+        return mirror_joint_position(msr)
+
+    def _on_link_timeout(self) -> None:
+        self._timeouts += 1
+        self._armed = None
+        self._endpoint.disarm()
+        self._flush_held()
+        if self._state in (LoopState.COMMAND, LoopState.REQUESTING):
+            self._fail_all(f'no measurement from the KRC for '
+                           f'{self.config.link_timeout_s * 1e3:.0f} ms')
+        if self._state is not LoopState.WAITING:
+            self._state = LoopState.WAITING
+            self._motion = None
+            self._motion_kind = MotionKind.IDLE
+            self._setpoint = None
+            self._want_command = False
+            self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
+
+    def _on_cycle_error(self, msr: MeasurementPacket, err: Exception) -> None:
+        """Never die silently: hold the KRC's command, report the fault, keep answering."""
+        self._fault = f'internal error in the control loop: {type(err).__name__}: {err}'
+        self._armed = None
+        self._endpoint.disarm()
+        self._motion = None
+        self._motion_kind = MotionKind.IDLE
+        self._fail_all(self._fault)
+        hold = self._q_sent if self._state is LoopState.COMMAND else mirror_joint_position(msr)
+        try:
+            self._endpoint.answer(hold)
+        except EndpointError:
+            pass
+
+    # -- requests -----------------------------------------------------------------------
+    def _drain_inbox(self) -> None:
+        inbox = self._inbox
+        while inbox:
+            request = inbox.popleft()
+            kind = request.kind
+            if kind is RequestKind.SHUTDOWN:
+                self._stop.set()
+            elif kind is RequestKind.SET_OVERRIDE:
+                self._override = float(request.payload)
+                if self._motion is not None:
+                    self._motion.set_override(self._override)
+                self._report(request.goal_id, GoalStatus.SUCCEEDED, 'override set')
+            elif kind is RequestKind.COMMAND_MODE:
+                self._on_command_mode(request)
+            elif kind is RequestKind.SET_LIMITS:
+                self._pending_limits = request.payload
+                if self._motion is None and self._guard is not None:
+                    self._apply_limits()
+                self._report(request.goal_id, GoalStatus.SUCCEEDED,
+                             'limits set (a running motion keeps its own until it ends)')
+            elif kind is RequestKind.SET_TOOL:
+                self._tool_name = request.payload
+                self._tool = self.config.tools[request.payload]
+                self._report(request.goal_id, GoalStatus.SUCCEEDED, 'tool set')
+            elif self._state is LoopState.COMMAND:
+                self._start(request)
+            elif kind is RequestKind.STOP:
+                self._fail_pending('stopped')
+                self._report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
+            elif kind in (RequestKind.JOG_JOINTS, RequestKind.JOG_CARTESIAN,
+                          RequestKind.STREAM_JOINTS) and self._pending is not None \
+                    and self._pending.kind is kind:
+                self._pending = request
+            else:
+                self._queue_until_command_mode(request)
+
+    def _queue_until_command_mode(self, request: Request) -> None:
+        if self._pending is not None:
+            self._report(self._pending.goal_id, GoalStatus.CANCELLED,
+                         f'superseded by goal {request.goal_id}')
+        self._pending = request
+        self._want_command = True
+        if request.goal_id:
+            self._report(request.goal_id, GoalStatus.PENDING, 'waiting for command mode')
+
+    def _on_command_mode(self, request: Request) -> None:
+        wanted = bool(request.payload)
+        self._leave_after_stop = False
+        if wanted:
+            self._want_command = True
+        elif self._state is LoopState.COMMAND:
+            # Stop first (jerk-limited), then hand the arm back to the KRC.
+            if self._motion is None:
+                self._leave_command_mode()
+            else:
+                self._leave_after_stop = True
+                self._start(Request(RequestKind.STOP, 0))
+        else:
+            self._want_command = False
+            self._fail_pending('command mode was released')
+        self._report(request.goal_id, GoalStatus.SUCCEEDED,
+                     'command mode requested' if wanted else 'monitor mode requested')
+
+    def _start(self, request: Request) -> None:
+        """Start (or re-target) a motion in command mode, blending where the motion allows."""
+        kind = request.kind
+        motion = self._motion
+        moving = motion is not None and not motion.done
+        if kind is RequestKind.STOP:
+            self._deferred = None
+            if not moving:
+                self._report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
+                return
+            motion.stop()
+            self._end_goal(GoalStatus.CANCELLED, 'stopped')
+            self._adopt(request.goal_id, motion, MotionKind.STOPPING)
+            return
+        if moving and self._continues(motion, request):
+            try:
+                self._feed(motion, request)
+            except (BridgeError, ValueError) as err:
+                self._report(request.goal_id, GoalStatus.FAILED, str(err))
+            return
+        if moving and (not motion.can_blend or kind in _NEEDS_REST):
+            # Stop the running motion first; the request starts from rest.
+            motion.stop()
+            self._end_goal(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
+            self._motion_kind = MotionKind.STOPPING
+            if self._deferred is not None:
+                self._report(self._deferred.goal_id, GoalStatus.CANCELLED,
+                             f'superseded by goal {request.goal_id}')
+            self._deferred = request
+            return
+        start = motion.setpoint if moving else self._setpoint
+        try:
+            new, new_kind = self._build(request, start)
+        except (BridgeError, ValueError) as err:
+            self._report(request.goal_id, GoalStatus.FAILED, str(err))
+            return
+        if self._goal_id and request.goal_id != self._goal_id:
+            self._end_goal(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
+        self._adopt(request.goal_id, new, new_kind)
+
+    def _adopt(self, goal_id: int, motion: object, kind: MotionKind) -> None:
+        self._motion = motion
+        self._motion_kind = kind
+        if goal_id:
+            self._goal_id = goal_id
+            self._report(goal_id, GoalStatus.ACTIVE, kind.name.lower())
+
+    def _continues(self, motion: object, request: Request) -> bool:
+        """Return True if ``request`` re-targets the running ``motion`` of the same kind."""
+        if self._motion_kind is MotionKind.STOPPING:
+            return False
+        kind = request.kind
+        return ((kind is RequestKind.MOVE_JOINTS and type(motion) is JointMotion
+                 and request.payload[1] is None)
+                or (kind is RequestKind.STREAM_JOINTS and type(motion) is JointStream)
+                or (kind is RequestKind.JOG_JOINTS and type(motion) is JointJog)
+                or (kind is RequestKind.JOG_CARTESIAN and type(motion) is CartesianJog
+                    and motion.frame == request.payload[1]))
+
+    def _feed(self, motion: object, request: Request) -> None:
+        kind = request.kind
+        if kind is RequestKind.JOG_JOINTS:
+            motion.command(request.payload)
+        elif kind is RequestKind.JOG_CARTESIAN:
+            motion.command(request.payload[0])
+        elif kind is RequestKind.MOVE_JOINTS:
+            motion.set_target(request.payload[0])
+        else:
+            motion.set_target(request.payload)
+        if request.goal_id and request.goal_id != self._goal_id:
+            self._end_goal(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
+            self._goal_id = request.goal_id
+            self._report(request.goal_id, GoalStatus.ACTIVE, self._motion_kind.name.lower())
+
+    def _build(self, request: Request, start: Setpoint) -> tuple[object, MotionKind]:
+        """Create the motion object for a request (raises on a bad or impossible request)."""
+        kind = request.kind
+        limits, dt, override = self._limits, self._dt, self._override
+        payload = request.payload
+        if kind is RequestKind.MOVE_JOINTS:
+            goal, speed = payload
+            return (JointMotion(limits, dt, start, goal, override=override, speed=speed),
+                    MotionKind.JOINT)
+        if kind is RequestKind.STREAM_JOINTS:
+            motion = JointStream(limits, dt, start, override=override,
+                                 timeout_s=self.config.stream_timeout_s)
+            motion.set_target(payload)
+            return motion, MotionKind.STREAM
+        if kind is RequestKind.JOG_JOINTS:
+            motion = JointJog(limits, dt, start, override=override,
+                              timeout_s=self.config.jog_timeout_s)
+            motion.command(payload)
+            return motion, MotionKind.JOG_JOINT
+        if kind is RequestKind.JOG_CARTESIAN:
+            twist, frame = payload
+            motion = CartesianJog(limits, dt, start, frame=frame, tool=self._tool_matrix(),
+                                  override=override, timeout_s=self.config.jog_timeout_s)
+            motion.command(twist)
+            return motion, MotionKind.JOG_CARTESIAN
+        if kind is RequestKind.MOVE_LINEAR:
+            check_planned_start(payload.setpoint.q, start, 'LIN', position_tol=1e-6,
+                                speed_tol=1e-9)
+            if payload.dt != dt:
+                raise MotionError(f'LIN was planned for a {payload.dt * 1e3:g} ms cycle; the '
+                                  f'FRI cycle is {dt * 1e3:g} ms')
+            payload.set_override(override)
+            return payload, MotionKind.LINEAR
+        if kind is RequestKind.MOVE_TRAJECTORY:
+            executor = payload.executor(dt, limits)
+            executor.start(start)
+            return executor, MotionKind.TRAJECTORY
+        raise MotionError(f'unknown request {kind!r}')
+
+    def _tool_matrix(self) -> list[list[float]] | None:
+        rows = self._tool
+        if rows is None:
+            return None
+        return [list(rows[0:4]), list(rows[4:8]), list(rows[8:12]), [0.0, 0.0, 0.0, 1.0]]
+
+    def _apply_limits(self) -> None:
+        limits, self._pending_limits = self._pending_limits, None
+        self._limits = limits
+        self._guard = CommandGuard(limits, self._dt)
+        self._guard.reset(self._setpoint.q if self._setpoint else self._q_sent)
+
+    # -- goal bookkeeping -----------------------------------------------------------------
+    def _report(self, goal_id: int, status: GoalStatus, reason: str) -> None:
+        if goal_id:
+            update = GoalUpdate(goal_id, status, reason)
+            if self._held_updates is not None:
+                self._held_updates.append(update)
+            else:
+                self._outlet(update)
+
+    def _end_goal(self, status: GoalStatus, reason: str) -> None:
+        goal_id, self._goal_id = self._goal_id, 0
+        self._report(goal_id, status, reason)
+
+    def _fail_pending(self, reason: str) -> None:
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            self._report(pending.goal_id, GoalStatus.FAILED, reason)
+
+    def _fail_all(self, reason: str) -> None:
+        self._end_goal(GoalStatus.FAILED, reason)
+        self._fail_pending(reason)
+
+    # -- after the answer ------------------------------------------------------------------
+    def _publish(self, msr: MeasurementPacket, rx_ns: int, sent_ns: int) -> None:
+        """Velocity estimate, FK of the measured joints and the snapshot (after sending)."""
+        q = msr.msr_jnt_pos
+        dt = self._dt
+        if self._last_rx_ns:
+            self._rx_period_s = (rx_ns - self._last_rx_ns) * 1e-9
+        self._last_rx_ns = rx_ns
+        q_prev = self._q_prev
+        if q_prev is not None:
+            alpha = self._velocity_alpha
+            qd = self._qd
+            for i in range(N_JOINTS):
+                qd[i] += alpha * ((q[i] - q_prev[i]) / dt - qd[i])
+        self._q_prev = q
+        flange = chain.flange_rows(q)
+        tcp = flange if self._tool is None else chain.compose_rows(flange, self._tool)
+        stats = self._endpoint.stats
+        self._cycle += 1
+        self._outlet(Snapshot(
+            self._cycle, time.time_ns(), self._state, msr.state, msr.quality, msr.control,
+            msr.power, msr.error, msr.warning, msr.krl_int[handshake.PHASE_INDEX - 1],
+            msr.krl_int[handshake.REASON_INDEX - 1], dt, q, tuple(self._qd), msr.msr_jnt_trq,
+            msr.est_ext_jnt_trq, msr.est_ext_tcp_ft, self._q_sent,
+            mirror_joint_position(msr), msr.msr_cart_pos, tcp, self._tool_name,
+            msr.answer_rate, msr.latency, msr.jitter, msr.miss_rate, msr.miss_counter,
+            self._rx_period_s, (sent_ns - rx_ns) * 1e-9, stats.lost, stats.duplicates,
+            stats.stale, stats.rejected_total, stats.foreign, self._timeouts,
+            self._guard_trips, self._guard_rule, self._motion_kind, self._goal_id,
+            self._override, self._fault))
+
+
+def _quality_name(value: int) -> str:
+    try:
+        return FriQuality(value).name
+    except ValueError:
+        return str(value)
+
+
+def _phase_name(value: int) -> str:
+    try:
+        return handshake.KrlPhase(value).name
+    except ValueError:
+        return str(value)

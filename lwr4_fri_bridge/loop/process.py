@@ -1,0 +1,118 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The control loop in a process of its own (``python -m lwr4_fri_bridge.loop.process``).
+
+Started by :class:`~lwr4_fri_bridge.loop.client.ProcessTransport` with two inherited Unix
+sockets (their file descriptors are the arguments) and the pickled :class:`LoopConfig` on
+standard input. The first event it sends is ``('ready', address)`` or ``('error', text)``.
+Snapshots that do not fit the socket buffer are dropped (latest-value semantics); goal
+updates are kept and sent as soon as there is room. The process ends when the request
+socket closes (its parent is gone) or on a SHUTDOWN request.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import replace
+import os
+import pickle
+import socket
+import sys
+import threading
+
+from lwr4_fri_bridge.errors import BridgeError
+from lwr4_fri_bridge.loop.control import ControlLoop, LoopConfig
+from lwr4_fri_bridge.loop.messages import Request, RequestKind, Snapshot
+from lwr4_fri_bridge.realtime import CpuWakeLatency, freeze_heap, raise_priority
+
+
+def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket) -> None:
+    """
+    Run the loop in this process: requests in, events out (never blocking the cycle).
+
+    :param config: the loop's settings
+    :param requests: stream socket with pickled :class:`Request` objects, each after its
+        length (4 bytes, little-endian)
+    :param events: non-blocking DGRAM socket for pickled snapshots and goal updates
+    """
+    backlog: deque[bytes] = deque()
+    dumps = pickle.dumps
+
+    def outlet(event: object) -> None:
+        data = dumps(event, pickle.HIGHEST_PROTOCOL)
+        if backlog:
+            _flush(events, backlog)
+            if backlog:  # keep goal updates in order behind the ones still waiting
+                if type(event) is not Snapshot:
+                    backlog.append(data)
+                return
+        try:
+            events.send(data)
+        except BlockingIOError:
+            if type(event) is not Snapshot:
+                backlog.append(data)   # goal updates must arrive; snapshots may be dropped
+        except OSError:
+            pass
+
+    events.setblocking(False)
+    try:
+        loop = ControlLoop(config, outlet)
+    except BridgeError as err:
+        events.setblocking(True)
+        events.send(pickle.dumps(('error', str(err))))
+        return
+    events.setblocking(True)
+    events.send(pickle.dumps(('ready', loop.address)))
+    events.setblocking(False)
+
+    def read_requests() -> None:
+        reader = requests.makefile('rb')
+        while True:
+            try:
+                header = reader.read(4)
+                data = reader.read(int.from_bytes(header, 'little')) if len(header) == 4 else b''
+            except OSError:
+                data = b''
+            if not data:
+                loop.post(Request(RequestKind.SHUTDOWN, 0))
+                return
+            loop.post(pickle.loads(data))
+
+    threading.Thread(target=read_requests, name='lwr4_requests', daemon=True).start()
+    loop.warm_up()
+    freeze_heap()
+    loop.run()
+    loop.stop()
+
+
+def _flush(sock: socket.socket, backlog: deque[bytes]) -> None:
+    while backlog:
+        try:
+            sock.send(backlog[0])
+        except BlockingIOError:
+            return
+        backlog.popleft()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: ``python -m lwr4_fri_bridge.loop.process REQ_FD EVENT_FD``, config on stdin."""
+    args = sys.argv[1:] if argv is None else argv
+    requests = socket.socket(fileno=int(args[0]))
+    events = socket.socket(fileno=int(args[1]))
+    config = replace(pickle.load(sys.stdin.buffer), manage_gc=True)
+    # Unpickling a long LIN in the request thread must not hold the interpreter lock for
+    # the default 5 ms: hand it to the loop thread within 0.1 ms.
+    sys.setswitchinterval(1e-4)
+    wake = CpuWakeLatency(config.cpu_wake_latency_us)  # held until the process ends
+    print(f'lwr4_fri_bridge loop process {os.getpid()}: '
+          f'{raise_priority(config.realtime_priority, config.nice)}; {wake.description}',
+          file=sys.stderr, flush=True)
+    try:
+        run_child(config, requests, events)
+    finally:
+        wake.close()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,237 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+``lwr4_move``: move the arm from the command line through the bridge node's ROS interface.
+
+Examples::
+
+    lwr4_move pose 550 120 650 50 -10 100          # PTP, mm and deg (KUKA X Y Z A B C)
+    lwr4_move pose 360 630 465 175 25 150 --lin    # straight line
+    lwr4_move joints 0 30 0 -60 0 60 0             # degrees (--rad for radians)
+    lwr4_move stop
+
+It waits for the motion to end and prints the reached pose, or the reason in plain words.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from lwr4_fri_bridge.kinematics.pose import (kuka_from_matrix, matrix_from_kuka,
+                                             quaternion_from_matrix)
+from lwr4_fri_bridge.ros.conversions import matrix_from_pose, time_from_ns
+from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+DONE = ('SUCCEEDED', 'FAILED', 'CANCELLED', 'REFUSED')
+
+
+class MoveClient(Node):
+    """A short-lived ROS client of one bridge node."""
+
+    def __init__(self, bridge: str) -> None:
+        """Create the clients and subscriptions for the bridge node at ``bridge``."""
+        super().__init__('lwr4_move')
+        self._bridge = bridge.rstrip('/')
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.status: dict[str, str] = {}
+        self.create_subscription(DiagnosticStatus, f'{self._bridge}/motion_status',
+                                 self._on_status, latched)
+        self.joint_pub = self.create_publisher(JointState, f'{self._bridge}/joint_command', 10)
+
+    def _on_status(self, msg: DiagnosticStatus) -> None:
+        self.status = {kv.key: kv.value for kv in msg.values}
+        self.status['message'] = msg.message
+
+    def latest(self, msg_type, topic: str, timeout_s: float):
+        """
+        Return one message of a per-cycle topic of the bridge, or None on timeout.
+
+        Subscribed only for this call: listening to a 1 kHz topic the whole time would cost
+        the machine (and so the control loop) CPU for nothing.
+        """
+        got = []
+        sub = self.create_subscription(msg_type, f'{self._bridge}/{topic}', got.append, 10)
+        try:
+            self.spin_until(lambda: bool(got), timeout_s)
+        finally:
+            self.destroy_subscription(sub)
+        return got[-1] if got else None
+
+    def tcp_pose(self, timeout_s: float = 5.0) -> PoseStamped | None:
+        """Return the current TCP pose of the active tool (None if none arrived)."""
+        return self.latest(PoseStamped, 'tcp_pose', timeout_s)
+
+    def commanded_joints(self, timeout_s: float = 5.0) -> JointState | None:
+        """Return the joint positions commanded last (None if none arrived)."""
+        return self.latest(JointState, 'commanded_joint_states', timeout_s)
+
+    def spin_until(self, predicate, timeout_s: float) -> bool:
+        """Spin until ``predicate()`` holds; return False on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            rclpy.spin_once(self, timeout_sec=0.02)
+        return predicate()
+
+    def call(self, srv_type, name: str, request, timeout_s: float):
+        """Call a service of the bridge; raise RuntimeError with a plain reason on failure."""
+        client = self.create_client(srv_type, f'{self._bridge}/{name}')
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise RuntimeError(f'the bridge node {self._bridge!r} does not offer {name} '
+                               '(is lwr4_bridge running, in this ROS domain?)')
+        future = client.call_async(request)
+        if not self.spin_until(future.done, timeout_s):
+            raise RuntimeError(f'{name} did not answer within {timeout_s:g} s')
+        return future.result()
+
+    def set_parameter(self, name: str, value, timeout_s: float) -> None:
+        """Set one parameter of the bridge; raise RuntimeError with the node's reason."""
+        pv = ParameterValue()
+        if isinstance(value, str):
+            pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+        else:
+            pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, float(value)
+        request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)])
+        result = self.call(SetParameters, 'set_parameters', request, timeout_s).results[0]
+        if not result.successful:
+            raise RuntimeError(f'the bridge refused {name} = {value!r}: {result.reason}')
+
+    def wait_goal(self, stamp_ns: int, timeout_s: float) -> dict[str, str]:
+        """Wait until motion_status reports the goal with ``stamp_ns`` as done."""
+        def finished() -> bool:
+            return (self.status.get('last_goal_stamp_ns') == str(stamp_ns)
+                    and self.status.get('last_outcome') in DONE)
+        if not self.spin_until(finished, timeout_s):
+            raise RuntimeError(f'the motion did not end within {timeout_s:g} s '
+                               f'({self.status.get("message", "no status")})')
+        return self.status
+
+
+def pose_msg(values_mm_deg: list[float], stamp_ns: int) -> PoseStamped:
+    """Return a PoseStamped (base frame, metres) for KUKA X Y Z (mm) A B C (deg)."""
+    matrix = matrix_from_kuka(values_mm_deg)
+    msg = PoseStamped()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in matrix[:3, 3])
+    o.x, o.y, o.z, o.w = quaternion_from_matrix(matrix)
+    return msg
+
+
+def format_kuka(values: tuple[float, ...]) -> str:
+    """Format X, Y, Z (mm) and A, B, C (deg)."""
+    return ('X {:8.2f}  Y {:8.2f}  Z {:8.2f} mm   A {:8.3f}  B {:8.3f}  C {:8.3f} deg'
+            .format(*values))
+
+
+def _report(client: MoveClient, status: dict[str, str]) -> int:
+    outcome = status.get('last_outcome')
+    reason = status.get('last_reason', '')
+    tcp = client.tcp_pose()
+    if tcp is not None:
+        print('reached   ' + format_kuka(kuka_from_matrix(matrix_from_pose(tcp.pose))))
+    joints = client.commanded_joints()
+    if joints is not None:
+        print('joints    ' + '  '.join(f'{math.degrees(v):8.3f}' for v in joints.position)
+              + ' deg')
+    if outcome == 'SUCCEEDED':
+        print('done')
+        return 0
+    print(f'not done: the motion was {outcome.lower()}' + (f': {reason}' if reason else ''),
+          file=sys.stderr)
+    return 1
+
+
+def _run(args: argparse.Namespace, client: MoveClient) -> int:
+    if args.speed is not None:
+        client.set_parameter('speed_override', args.speed / 100.0, args.timeout)
+    if getattr(args, 'tool', None):
+        client.set_parameter('active_tool', args.tool, args.timeout)
+    stamp = time.time_ns()
+    if args.command == 'stop':
+        result = client.call(Trigger, 'stop', Trigger.Request(), args.timeout)
+        print(result.message)
+        return 0 if result.success else 1
+    if args.command == 'pose':
+        target = list(args.values)
+        print('target    ' + format_kuka(tuple(target)))
+        request = GetPlan.Request()
+        request.goal = pose_msg(target, stamp)
+        service = 'move_linear' if args.lin else 'move_to_pose'
+        result = client.call(GetPlan, service, request, args.timeout)
+        if not result.plan.poses:
+            status = client.wait_goal(stamp, args.timeout)
+            print(f'refused: {status.get("last_reason")}', file=sys.stderr)
+            return 1
+    else:
+        values = [v if args.rad else math.radians(v) for v in args.values]
+        msg = JointState(position=values)
+        msg.header.stamp = time_from_ns(stamp)
+        if not client.spin_until(lambda: client.joint_pub.get_subscription_count() > 0,
+                                 args.timeout):
+            print('the bridge node does not listen on joint_command', file=sys.stderr)
+            return 1
+        client.joint_pub.publish(msg)
+    return _report(client, client.wait_goal(stamp, args.motion_timeout))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command-line parser."""
+    parser = argparse.ArgumentParser(prog='lwr4_move', description=__doc__.strip().split('\n')[0])
+    parser.add_argument('--bridge', default='/lwr4_fri_bridge',
+                        help='bridge node name with namespace (default /lwr4_fri_bridge)')
+    parser.add_argument('--timeout', type=float, default=10.0, help='service timeout, s')
+    parser.add_argument('--motion-timeout', type=float, default=120.0,
+                        help='how long to wait for the motion, s')
+    sub = parser.add_subparsers(dest='command', required=True)
+    pose = sub.add_parser('pose', help='move the active tool to X Y Z (mm) A B C (deg)')
+    pose.add_argument('values', type=float, nargs=6, metavar='X Y Z A B C')
+    pose.add_argument('--lin', action='store_true', help='straight line (LIN) instead of PTP')
+    pose.add_argument('--tool', help='make this tool active first (flange, tool1, tool2)')
+    pose.add_argument('--speed', type=float, help='speed override, percent (1..100)')
+    joints = sub.add_parser('joints', help='move to 7 joint angles (A1 A2 E1 A3 A4 A5 A6)')
+    joints.add_argument('values', type=float, nargs=7, metavar='Q')
+    joints.add_argument('--rad', action='store_true', help='values are radians, not degrees')
+    joints.add_argument('--speed', type=float, help='speed override, percent (1..100)')
+    stop = sub.add_parser('stop', help='stop any motion')
+    stop.set_defaults(speed=None)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    args = build_parser().parse_args(argv)
+    if args.speed is not None and not 1.0 <= args.speed <= 100.0:
+        print(f'--speed {args.speed:g} is outside 1..100 percent', file=sys.stderr)
+        return 2
+    rclpy.init()
+    client = MoveClient(args.bridge)
+    try:
+        return _run(args, client)
+    except (RuntimeError, ValueError) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        client.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,458 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The simulated KRC's per-cycle logic, without sockets or clocks (times are passed in).
+
+:class:`KrcCore` is driven by two calls: :meth:`KrcCore.receive` for every datagram that
+reaches the KRC's port and :meth:`KrcCore.step` once per cycle, which closes the previous
+cycle, runs the KRL program, moves the arm and returns the next measurement.
+
+Rules it implements (spec sections 3.3-3.6; the inferred ones as chosen in
+``msg_docs/krl_handshake.md``):
+
+* **Answers.** Measurement ``n`` is answered if a command with ``reflSeqCount == n``
+  arrives before measurement ``n + 1`` is sent; latency is the time between the send of
+  ``n`` and the arrival of that command (the receipt time passed to :meth:`receive`).
+  Later answers count as *late* (the cycle is missed). Commands from a source other than
+  the configured remote, garbage, duplicated and stale (older ``sendSeqCount``) commands
+  are dropped and counted. ``$FRI_FRM_*`` take the values of the newest command.
+* **Monitor mode.** The KRC's command stays at the hold position: ``cmdJntPos = hold``,
+  ``cmdJntPosFriOffset = 0``; the remote's ``jntPos`` is ignored.
+* **Command mode.** The in-time answer to a measurement sent in command mode with the
+  drives on is the command of the next cycle (``cmdJntPos`` = the position at friStart,
+  ``cmdJntPosFriOffset`` = command - that position, so the mirror rule yields the active
+  command). One missed answer is bridged by extrapolating the last command one cycle;
+  the program falls back on more. Each command is checked against the datasheet limits
+  (:func:`check_command`); a violation is rejected and the program falls back.
+* **Fallback.** The robot holds the last executed command, and that is the mirror value.
+* **Drives off.** ``power = 0``, the arm stays on its brakes, commands are ignored; the
+  state stays CMD until the program reacts (``DRIVES_OFF``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import enum
+from typing import NamedTuple
+
+from lwr4_fri_bridge import kinematics
+from lwr4_fri_bridge.errors import ProtocolError
+from lwr4_fri_bridge.fri import handshake, protocol
+from lwr4_fri_bridge.fri.handshake import FallbackReason, KrlPhase
+from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket
+from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState, JointLimits, LWR4_LIMITS
+from lwr4_fri_bridge.sim.arm_model import ArmModel, Frame12, frame_rows, relative_rows
+from lwr4_fri_bridge.sim.config import SimulatorConfig
+from lwr4_fri_bridge.sim.faults import FaultInjector
+from lwr4_fri_bridge.sim.krl_program import KrlProgram, ProgramInputs, Transition
+from lwr4_fri_bridge.sim.link_stats import LinkSnapshot, LinkStats
+from lwr4_fri_bridge.sim.report import CommandRow, CycleRow, Histogram, Recorder, Recording
+
+#: Slack on the position limits for float32 rounding, rad.
+POSITION_TOLERANCE_RAD = 1e-6
+#: Slack on the per-cycle step limit for float32 rounding of two values, rad.
+SPEED_TOLERANCE_RAD = 1e-6
+#: How far back a reflected counter still counts as a late answer (not garbage), cycles.
+_LATE_WINDOW = 1000
+_HALF_RANGE = protocol.SEQ_MODULO // 2
+_IDENTITY_ROWS = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+_ECHO = handshake.ECHO_INDEX - 1
+_ECHO_BIT = 1 << _ECHO
+
+
+class CommandStatus(enum.IntEnum):
+    """What the KRC made of one datagram (the record's ``cmd_status``)."""
+
+    IN_TIME = 0
+    LATE = 1
+    EXTRA = 2
+    DUPLICATE = 3
+    STALE = 4
+    UNKNOWN_REFL = 5
+    FOREIGN = 6
+    INVALID = 7
+
+
+class LimitCheck(NamedTuple):
+    """A command that broke a limit: which one, where, by how much."""
+
+    reason: FallbackReason
+    joint: int
+    value_rad: float
+    limit_rad: float
+
+
+def check_command(q: Sequence[float], previous: Sequence[float], cycle_s: float,
+                  limits: JointLimits = LWR4_LIMITS) -> LimitCheck | None:
+    """
+    Check one joint command against the position and per-cycle speed limits.
+
+    Positions must lie in ``[lower, upper]`` (+- ``POSITION_TOLERANCE_RAD``, NaN fails);
+    ``|q - previous|`` must not exceed ``velocity * cycle_s + SPEED_TOLERANCE_RAD``.
+
+    :param q: the command, rad (FRI order)
+    :param previous: the command executed in the previous cycle, rad
+    :param cycle_s: the cycle time, s
+    :param limits: the joint limits
+    :return: the first violation (positions before speeds), or None
+    """
+    for i, (v, lo, hi) in enumerate(zip(q, limits.lower, limits.upper)):
+        if not lo - POSITION_TOLERANCE_RAD <= v <= hi + POSITION_TOLERANCE_RAD:
+            bound = lo if v < lo else hi
+            return LimitCheck(FallbackReason.POSITION_LIMIT, i, v, bound)
+    for i, (v, p, vmax) in enumerate(zip(q, previous, limits.velocity)):
+        step_max = vmax * cycle_s + SPEED_TOLERANCE_RAD
+        if abs(v - p) > step_max:
+            return LimitCheck(FallbackReason.SPEED_LIMIT, i, v - p, step_max)
+    return None
+
+
+class SimSnapshot(NamedTuple):
+    """A consistent view of the simulated KRC after a cycle (immutable)."""
+
+    time_s: float
+    cycles: int
+    state: FriState
+    phase: KrlPhase
+    reason: FallbackReason
+    quality: FriQuality
+    stats: LinkSnapshot
+    power: int
+    msr_jnt_pos: tuple[float, ...]
+    krc_cmd_jnt_pos: tuple[float, ...]
+    sessions: int
+    answered: int
+    missed: int
+    late: int
+    foreign: int
+    rejected: int
+    closed: bool
+
+
+class KrcCore:
+    """
+    The KRC: KRL program, link statistics, arm and measurement packing.
+
+    :param config: the simulator configuration
+    :param record: keep every command and cycle for :meth:`recording`
+    """
+
+    def __init__(self, config: SimulatorConfig, *, record: bool = False) -> None:
+        """Prepare everything; :meth:`start` calls friOpen."""
+        self.config = config
+        self._cycle_s = config.cycle_s
+        self._remote = config.remote_address()
+        self._faults = FaultInjector(config.faults)
+        self._program = KrlProgram(quality_hold_s=config.quality_hold_s)
+        self._stats = LinkStats(self._cycle_s)
+        q0 = config.initial_joints_rad
+        self._arm = ArmModel(q0)
+        self._hold = q0
+        self._active = q0
+        self._previous_active = q0
+        self._start_pos = q0
+        self._limits = LWR4_LIMITS
+        self._t0_ns: int | None = None
+        self._seq = 0
+        self._open: tuple[int, int, bool] | None = None  # (seq, send time ns, executable)
+        self._answer: CommandPacket | None = None
+        self._answer_latency_s = 0.0
+        self._last_cmd_seq: int | None = None
+        self._frm_int = (0,) * protocol.USER_SIZE
+        self._frm_real = (0.0,) * protocol.USER_SIZE
+        self._frm_bool = 0
+        self._monitor_fired = False
+        self._power = protocol.POWER_ALL_ON
+        self._cart_cache: dict[tuple[float, ...], Frame12] = {}
+        self._recorder = Recorder(self._cycle_s) if record else None
+        self.transitions: list[Transition] = []
+        self.drive_events: list[tuple[float, int]] = []
+        self.limit_violations: list[tuple[float, LimitCheck]] = []
+        self.latency = Histogram()
+        self.quality_time_s = dict.fromkeys(FriQuality, 0.0)
+        self.counters = {'cycles': 0, 'commands': 0, 'late': 0, 'extra': 0, 'foreign': 0,
+                         'cmd_lost': 0, 'bridged': 0, 'no_jntpos': 0}
+        self.rejected = {status.name.lower(): 0 for status in (
+            CommandStatus.DUPLICATE, CommandStatus.STALE, CommandStatus.UNKNOWN_REFL)}
+        self.rejected.update({reason.value: 0 for reason in protocol.RejectReason})
+        self._snapshot: SimSnapshot | None = None
+
+    # -- life cycle ------------------------------------------------------------------
+    def start(self, t_ns: int) -> None:
+        """Call friOpen at ``t_ns`` (time zero of the run)."""
+        self._t0_ns = t_ns
+        self.transitions.append(self._program.fri_open(0.0))
+
+    @property
+    def closed(self) -> bool:
+        """Return True once the program has closed the interface."""
+        return self._program.closed
+
+    def _time_s(self, t_ns: int) -> float:
+        if self._t0_ns is None:
+            raise RuntimeError('KrcCore.start() was not called')
+        return (t_ns - self._t0_ns) * 1e-9
+
+    # -- incoming --------------------------------------------------------------------
+    def receive(self, t_ns: int, data: bytes | bytearray | memoryview,
+                source: tuple[str, int]) -> CommandStatus:
+        """
+        Handle one datagram that reached the KRC's port.
+
+        :param t_ns: arrival time, ns (same clock as :meth:`step`)
+        :param data: the datagram
+        :param source: the sender's (address, port)
+        :return: what the KRC made of it
+        """
+        if (source[0], source[1]) != self._remote:
+            self.counters['foreign'] += 1
+            return CommandStatus.FOREIGN
+        try:
+            cmd = protocol.decode_command(data)
+        except ProtocolError as err:
+            self.rejected[err.reason.value] += 1
+            return CommandStatus.INVALID
+        self.counters['commands'] += 1
+        status = self._classify(t_ns, cmd)
+        if status in (CommandStatus.DUPLICATE, CommandStatus.STALE,
+                      CommandStatus.UNKNOWN_REFL):
+            self.rejected[status.name.lower()] += 1
+        if self._recorder is not None:
+            program = self._program
+            self._recorder.command(CommandRow(
+                t_ns - (self._t0_ns or 0), cmd.send_seq_count, cmd.refl_seq_count, cmd.jnt_pos,
+                program.state, program.phase, status))
+        return status
+
+    def _classify(self, t_ns: int, cmd: CommandPacket) -> CommandStatus:
+        last = self._last_cmd_seq
+        if last is not None:
+            step = (cmd.send_seq_count - last) & 0xFFFF
+            if step == 0:
+                return CommandStatus.DUPLICATE
+            if step >= _HALF_RANGE:
+                return CommandStatus.STALE
+            self.counters['cmd_lost'] += step - 1
+        self._last_cmd_seq = cmd.send_seq_count
+        self._frm_int = cmd.krl_int
+        self._frm_real = cmd.krl_real
+        self._frm_bool = cmd.krl_bool
+        opened = self._open
+        if opened is None:
+            return CommandStatus.UNKNOWN_REFL
+        seq, sent_ns, _ = opened
+        if cmd.refl_seq_count == seq:
+            if self._answer is not None:
+                self.counters['extra'] += 1
+                return CommandStatus.EXTRA
+            self._answer = cmd
+            self._answer_latency_s = max(0.0, (t_ns - sent_ns) * 1e-9)
+            return CommandStatus.IN_TIME
+        if 0 < (seq - cmd.refl_seq_count) & 0xFFFF <= min(_LATE_WINDOW, self.counters['cycles']):
+            self.counters['late'] += 1
+            return CommandStatus.LATE
+        return CommandStatus.UNKNOWN_REFL
+
+    # -- the cycle -------------------------------------------------------------------
+    def mark_sent(self, t_ns: int) -> None:
+        """Set the send time of the measurement :meth:`step` just returned (latency origin)."""
+        if self._open is not None:
+            self._open = (self._open[0], t_ns, self._open[2])
+
+    def step(self, t_ns: int) -> MeasurementPacket:
+        """
+        Run one cycle: close the previous one, run the program, move the arm.
+
+        :param t_ns: the time of this cycle, ns
+        :return: the measurement to send now
+        """
+        time_s = self._time_s(t_ns)
+        candidate = self._close_cycle()
+        program = self._program
+        drives_on = self._faults.drives_on(time_s)
+        self._set_power(time_s, drives_on)
+        was_command = program.state == FriState.CMD
+        violation = None
+        if was_command and drives_on and candidate is not None:
+            violation = check_command(candidate, self._active, self._cycle_s, self._limits)
+            if violation is not None:
+                self.limit_violations.append((time_s, violation))
+        force = False
+        if (self.config.monitor_at_s is not None and not self._monitor_fired
+                and time_s >= self.config.monitor_at_s and program.phase == KrlPhase.COMMAND):
+            force = self._monitor_fired = True
+        stats = self._stats
+        transition = program.step(ProgramInputs(
+            time_s, self._frm_int[handshake.REQUEST_INDEX - 1], stats.quality, drives_on,
+            stats.consecutive_misses,
+            violation.reason if violation is not None else FallbackReason.NONE, force))
+        if transition is not None:
+            self.transitions.append(transition)
+        if program.state == FriState.CMD:
+            if not was_command:
+                self._start_pos = self._previous_active = self._active = self._hold
+            elif drives_on:
+                self._execute(candidate)
+        elif was_command:
+            self._hold = self._active
+        q_cmd = self._active if program.state == FriState.CMD else self._hold
+        self._arm.step(q_cmd, self._cycle_s, drives_on)
+        return self._measurement(t_ns, time_s, q_cmd)
+
+    def close(self, t_ns: int) -> MeasurementPacket:
+        """
+        End the program (friStop, phase CLOSING) and return the last measurement.
+
+        :param t_ns: the time, ns
+        """
+        time_s = self._time_s(t_ns)
+        self._close_cycle()
+        if not self._program.closed:
+            was_command = self._program.state == FriState.CMD
+            self.transitions.append(self._program.fri_close(time_s))
+            if was_command:
+                self._hold = self._active
+        return self._measurement(t_ns, time_s, self._hold)
+
+    def _close_cycle(self) -> tuple[float, ...] | None:
+        """Grade the open cycle; return its command if it is to be executed."""
+        opened, answer = self._open, self._answer
+        self._open = None
+        self._answer = None
+        if opened is None:
+            return None
+        self._stats.record(answer is not None, self._answer_latency_s)
+        if answer is None:
+            return None
+        self.latency.add(self._answer_latency_s)
+        if not opened[2]:
+            return None
+        if not answer.cmd_flags & protocol.CMD_JNTPOS:
+            self.counters['no_jntpos'] += 1
+            return self._active
+        return answer.jnt_pos
+
+    def _execute(self, candidate: tuple[float, ...] | None) -> None:
+        """Make this cycle's command active (bridging one missed answer)."""
+        active = self._active
+        if candidate is None:
+            # Missed answer: extrapolate the last command by one cycle (the program falls
+            # back if the next one is missed too).
+            self.counters['bridged'] += 1
+            lower, upper = self._limits.lower, self._limits.upper
+            candidate = tuple(min(max(2.0 * a - p, lo), hi) for a, p, lo, hi in
+                              zip(active, self._previous_active, lower, upper))
+        self._previous_active = active
+        self._active = tuple(candidate)
+
+    def _set_power(self, time_s: float, drives_on: bool) -> None:
+        power = protocol.POWER_ALL_ON if drives_on else 0
+        if power != self._power:
+            self._power = power
+            self.drive_events.append((time_s, power))
+
+    # -- outgoing --------------------------------------------------------------------
+    def _cart(self, q: tuple[float, ...]) -> Frame12:
+        """Return the flange pose of ``q`` as 12 floats (cached: commands often repeat)."""
+        pose = self._cart_cache.get(q)
+        if pose is None:
+            if len(self._cart_cache) > 4:
+                self._cart_cache.clear()
+            pose = self._cart_cache[q] = frame_rows(kinematics.forward_kinematics(q))
+        return pose
+
+    def _measurement(self, t_ns: int, time_s: float, q_cmd: tuple[float, ...]
+                     ) -> MeasurementPacket:
+        program, stats, arm = self._program, self._stats, self._arm
+        state = program.state
+        dt = self._cycle_s
+        data = arm.data(q_cmd, dt)
+        if state == FriState.CMD:
+            base = self._start_pos
+            offset = tuple(c - b for c, b in zip(q_cmd, base))
+            base_pose = self._cart(base)
+            cart_offset = relative_rows(base_pose, self._cart(q_cmd))
+        else:
+            base, offset = q_cmd, (0.0,) * protocol.N_JNT
+            base_pose = self._cart(base)
+            cart_offset = _IDENTITY_ROWS
+        self._seq = seq = (self._seq + 1) & 0xFFFF
+        link = stats.snapshot()
+        to_int = [0] * protocol.USER_SIZE
+        to_int[handshake.PHASE_INDEX - 1] = program.phase
+        to_int[handshake.REASON_INDEX - 1] = program.reason
+        to_int[handshake.SESSIONS_INDEX - 1] = program.sessions
+        to_int[_ECHO] = self._frm_int[_ECHO]
+        to_real = [0.0] * protocol.USER_SIZE
+        to_real[_ECHO] = self._frm_real[_ECHO]
+        packet = MeasurementPacket(
+            seq, self._last_cmd_seq or 0, protocol.MSR_SIZE, protocol.DATAGRAM_ID_MSR,
+            tuple(to_real), tuple(to_int), self._frm_bool & _ECHO_BIT, 0,
+            time_s, int(state), int(link.quality), dt, dt, 1.0,
+            link.answer_rate, link.latency_s, link.jitter_s, link.miss_rate,
+            link.miss_counter & 0xFFFFFFFF, self._power, int(FriControl.POSITION), 0, 0,
+            data.temperature, data.msr_jnt_pos, data.msr_cart_pos, base, offset,
+            base_pose, cart_offset, data.msr_jnt_trq, (0.0,) * 7, (0.0,) * 6,
+            data.jacobian, data.mass_matrix, data.gravity)
+        executable = state == FriState.CMD and self._power != 0
+        self._open = (seq, t_ns, executable)
+        self.counters['cycles'] += 1
+        self.quality_time_s[link.quality] += dt
+        if self._recorder is not None:
+            self._recorder.cycle(CycleRow(t_ns - (self._t0_ns or 0), seq, state, program.phase,
+                                          link.quality, self._power, data.msr_jnt_pos, q_cmd))
+        self._snapshot = SimSnapshot(
+            time_s, self.counters['cycles'], state, program.phase, program.reason,
+            link.quality, link, self._power, data.msr_jnt_pos, q_cmd, program.sessions,
+            stats.answered_total, stats.miss_counter, self.counters['late'],
+            self.counters['foreign'], sum(self.rejected.values()), program.closed)
+        return packet
+
+    # -- results ---------------------------------------------------------------------
+    def snapshot(self) -> SimSnapshot | None:
+        """Return the state after the last cycle (None before the first)."""
+        return self._snapshot
+
+    def recording(self) -> Recording | None:
+        """Return the record so far (None if recording is off)."""
+        return self._recorder.recording() if self._recorder is not None else None
+
+    @property
+    def frm_data(self) -> tuple[tuple[int, ...], tuple[float, ...], int]:
+        """Return the newest ``$FRI_FRM_INT``, ``$FRI_FRM_REA`` and ``$FRI_FRM_BOOL``."""
+        return self._frm_int, self._frm_real, self._frm_bool
+
+    def summary(self) -> dict:
+        """Return the ``--summary`` JSON content as a dict (without the loop's timing)."""
+        stats = self._stats
+        snap = self._snapshot
+        return {
+            'cycle_ms': self.config.cycle_ms,
+            'duration_s': snap.time_s if snap is not None else 0.0,
+            'cycles_sent': self.counters['cycles'],
+            'answered': stats.answered_total,
+            'missed': stats.miss_counter,
+            'late': self.counters['late'],
+            'bridged': self.counters['bridged'],
+            'latency_us': self.latency.summary_us(),
+            'jitter_us': self.latency.mean_abs_deviation_us(),
+            'quality_time_s': {q.name: round(t, 6) for q, t in self.quality_time_s.items()},
+            'final_quality': (snap.quality.name if snap is not None
+                              else FriQuality.UNACCEPTABLE.name),
+            'sessions': self._program.sessions,
+            'transitions': [{'time_s': round(t.time_s, 6), 'state': t.state.name,
+                             'phase': t.phase.name, 'reason': t.reason.name}
+                            for t in self.transitions],
+            'drive_events': [{'time_s': round(t, 6), 'power': p} for t, p in self.drive_events],
+            'commands_received': self.counters['commands'],
+            'commands_rejected': dict(self.rejected),
+            'commands_extra': self.counters['extra'],
+            'commands_without_jntpos': self.counters['no_jntpos'],
+            'command_seq_gaps': self.counters['cmd_lost'],
+            'foreign_datagrams': self.counters['foreign'],
+            'limit_violations': [{'time_s': round(t, 6), 'reason': v.reason.name,
+                                  'joint': v.joint + 1, 'value_rad': v.value_rad,
+                                  'limit_rad': v.limit_rad}
+                                 for t, v in self.limit_violations],
+            'monitor_at_fired': self._monitor_fired,
+        }

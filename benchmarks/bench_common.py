@@ -24,7 +24,7 @@ import sys
 import time
 
 from lwr4_fri_bridge.fri import protocol
-from lwr4_fri_bridge.loop.control import LoopConfig
+from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.realtime import CpuWakeLatency
 
 

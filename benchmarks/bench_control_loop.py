@@ -28,7 +28,7 @@ from bench_common import (add_loop_scheduling_options, add_wake_latency_option, 
                           row, start_simulator)
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.loop.client import LoopClient
-from lwr4_fri_bridge.loop.control import LoopConfig
+from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.messages import LoopState
 
 POSES_DEG = ((0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0), (40.0, 10.0, -20.0, -80.0, 30.0, 40.0, 20.0))

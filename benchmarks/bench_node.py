@@ -35,7 +35,7 @@ from bench_common import (add_loop_scheduling_options, add_wake_latency_option, 
                           echo_floor, HEADER, hold_wake_latency, ratios, read_summary, row,
                           start_simulator)
 from lwr4_fri_bridge.loop.client import LoopClient
-from lwr4_fri_bridge.loop.control import LoopConfig
+from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.messages import LoopState
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

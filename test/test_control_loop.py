@@ -15,7 +15,7 @@ from lwr4_fri_bridge.errors import JointLimitError, KinematicsError, MotionError
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.kinematics.pose import quaternion_from_matrix
 from lwr4_fri_bridge.loop.client import LoopClient
-from lwr4_fri_bridge.loop.control import LoopConfig
+from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, MotionKind
 from lwr4_fri_bridge.motion import MotionLimits, stream_violations
 import numpy as np

@@ -9,7 +9,7 @@ import struct
 import subprocess
 import sys
 
-from lwr4_fri_bridge.loop.control import LoopConfig
+from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.realtime import CPU_LATENCY_DEVICE, CpuWakeLatency, raise_priority
 import pytest
 

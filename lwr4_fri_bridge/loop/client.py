@@ -36,7 +36,8 @@ from typing import Callable
 
 from lwr4_fri_bridge import kinematics
 from lwr4_fri_bridge.errors import BridgeError, EndpointError, MotionError
-from lwr4_fri_bridge.loop.control import ControlLoop, LoopConfig
+from lwr4_fri_bridge.loop.config import LoopConfig
+from lwr4_fri_bridge.loop.control import ControlLoop
 from lwr4_fri_bridge.loop.messages import (GoalStatus, GoalUpdate, LoopState, MotionKind, Request,
                                            RequestKind, Snapshot)
 from lwr4_fri_bridge.motion import cartesian_step, MotionLimits, plan_linear, Setpoint

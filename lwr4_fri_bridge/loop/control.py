@@ -28,7 +28,6 @@ executes.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
 import gc
 import math
 import threading
@@ -40,6 +39,7 @@ from lwr4_fri_bridge.fri import handshake
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
 from lwr4_fri_bridge.kinematics import chain
+from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.messages import (GoalStatus, GoalUpdate, LoopState, MotionKind, Request,
                                            RequestKind, Snapshot)
 from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointMotion, JointStream,
@@ -54,84 +54,6 @@ _MAX_CATCH_UP_STEPS = 5
 GC_YOUNG_EVERY = 50
 #: With ``manage_gc``: a full collection outside command mode every this many cycles.
 GC_FULL_EVERY = 5000
-
-
-@dataclass(frozen=True)
-class LoopConfig:
-    """
-    Settings of the control loop.
-
-    :param bind_address: local address of the FRI socket
-    :param port: local UDP port (49938 by default; 0 picks a free one)
-    :param krc_address: accept measurements only from this IP (None: from anyone)
-    :param link_timeout_s: no measurement for this long counts as a lost link, s
-    :param command_mode_timeout_s: how long a goal waits for command mode, s
-    :param velocity_cutoff_hz: cut-off of the low-pass on the joint velocity estimate, Hz
-    :param limits: motion limits (velocity, acceleration, jerk, Cartesian, margins)
-    :param tools: tool name -> flange-to-TCP transform as 12 floats (3x4 row-major), or
-        None for the bare flange
-    :param active_tool: the tool whose pose is reported and used for Cartesian motion
-    :param jog_timeout_s: dead-man time of jogging, s
-    :param stream_timeout_s: a streamed target older than this is treated as ended, s
-    :param realtime_priority: SCHED_FIFO priority (1..99) the loop process asks for, 0 for
-        normal scheduling at ``nice``; without the permission (root or CAP_SYS_NICE) it
-        runs at normal priority
-    :param nice: the nice value (-20..19) the loop process asks for when
-        ``realtime_priority`` is 0 (measured: -20 beats SCHED_FIFO on a VM, see
-        :func:`~lwr4_fri_bridge.realtime.raise_priority`)
-    :param cpu_wake_latency_us: the loop process holds this limit on CPU wake-up from idle
-        (:class:`~lwr4_fri_bridge.realtime.CpuWakeLatency`, ``/dev/cpu_dma_latency``) while
-        it runs, us; 0 keeps idle CPUs polling (fastest answers, more power), -1 leaves
-        the idle states alone; without the permission nothing changes
-    :param early_answer: in command mode, compute the next command right after an answer
-        and let the endpoint send it the moment the next measurement arrives (if that one is
-        in order, in command mode, drives on; otherwise the cycle runs as usual). Requests
-        then take effect one cycle later; the stream is the same.
-    :param manage_gc: take the cyclic garbage collector out of the cycle: automatic
-        collection off, the young generation collected right after an answer every
-        ``GC_YOUNG_EVERY`` cycles, full collections only outside command mode. A full
-        collection over a LIN's tables takes milliseconds, longer than a cycle. Set by the
-        loop process, which owns its interpreter; a thread loop leaves the GC alone.
-    """
-
-    bind_address: str = '0.0.0.0'
-    port: int = 49938
-    krc_address: str | None = None
-    link_timeout_s: float = 0.1
-    command_mode_timeout_s: float = 5.0
-    velocity_cutoff_hz: float = 30.0
-    limits: MotionLimits = field(default_factory=MotionLimits.default)
-    tools: dict[str, tuple[float, ...] | None] = field(
-        default_factory=lambda: {'flange': None})
-    active_tool: str = 'flange'
-    jog_timeout_s: float = 0.1
-    stream_timeout_s: float = 0.1
-    realtime_priority: int = 0
-    nice: int = -20
-    cpu_wake_latency_us: int = 0
-    early_answer: bool = True
-    manage_gc: bool = False
-
-    def __post_init__(self) -> None:
-        """Reject settings the loop cannot run with."""
-        if not 0.0 < self.link_timeout_s <= 10.0:
-            raise ValueError(f'link_timeout_s {self.link_timeout_s} is outside (0, 10] s')
-        if not 0.0 < self.command_mode_timeout_s <= 600.0:
-            raise ValueError(f'command_mode_timeout_s {self.command_mode_timeout_s} is '
-                             'outside (0, 600] s')
-        if not 0.0 < self.velocity_cutoff_hz <= 500.0:
-            raise ValueError(f'velocity_cutoff_hz {self.velocity_cutoff_hz} is outside '
-                             '(0, 500] Hz')
-        if not 0 <= self.realtime_priority <= 99:
-            raise ValueError(f'realtime_priority {self.realtime_priority} is outside 0..99')
-        if not -20 <= self.nice <= 19:
-            raise ValueError(f'nice {self.nice} is outside -20..19')
-        if not -1 <= self.cpu_wake_latency_us <= 100_000:
-            raise ValueError(f'cpu_wake_latency_us {self.cpu_wake_latency_us} is outside '
-                             '-1 (leave alone) .. 100000 us')
-        if self.active_tool not in self.tools:
-            raise ValueError(f'active tool {self.active_tool!r} is not one of '
-                             f'{sorted(self.tools)}')
 
 
 #: Requests whose motion must start at rest (a running motion is stopped first).

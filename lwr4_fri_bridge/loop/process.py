@@ -22,7 +22,8 @@ import sys
 import threading
 
 from lwr4_fri_bridge.errors import BridgeError
-from lwr4_fri_bridge.loop.control import ControlLoop, LoopConfig
+from lwr4_fri_bridge.loop.config import LoopConfig
+from lwr4_fri_bridge.loop.control import ControlLoop
 from lwr4_fri_bridge.loop.messages import Request, RequestKind, Snapshot
 from lwr4_fri_bridge.realtime import CpuWakeLatency, freeze_heap, raise_priority
 

@@ -20,7 +20,8 @@ for ``link_timeout_s``) fails the goal as well and returns to WAITING.
 
 Requests (:class:`Request`) are posted from any thread with :meth:`ControlLoop.post`: a
 ``collections.deque`` append, so the loop takes no lock it could wait on. Goals report
-back through :class:`GoalUpdate` events on the same outlet. Heavy work (inverse kinematics
+back through :class:`GoalUpdate` events on the same outlet
+(:class:`~lwr4_fri_bridge.loop.goals.GoalBook` keeps them). Heavy work (inverse kinematics
 of a PTP goal, validating a LIN path) is done by the caller before posting; the loop only
 executes.
 """
@@ -40,8 +41,9 @@ from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
 from lwr4_fri_bridge.kinematics import chain
 from lwr4_fri_bridge.loop.config import LoopConfig
-from lwr4_fri_bridge.loop.messages import (GoalStatus, GoalUpdate, LoopState, MotionKind, Request,
-                                           RequestKind, Snapshot)
+from lwr4_fri_bridge.loop.goals import GoalBook
+from lwr4_fri_bridge.loop.messages import (GoalStatus, LoopState, MotionKind, Request, RequestKind,
+                                           Snapshot)
 from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointMotion, JointStream,
                                     MotionLimits, Setpoint)
 from lwr4_fri_bridge.motion.common import check_planned_start
@@ -98,8 +100,7 @@ class ControlLoop:
         self._guard: CommandGuard | None = None
         self._motion: object | None = None
         self._motion_kind = MotionKind.IDLE
-        self._goal_id = 0
-        self._pending: Request | None = None
+        self._goals = GoalBook(outlet)
         self._want_command = False
         self._request_t = 0.0
         self._override = 1.0
@@ -120,8 +121,6 @@ class ControlLoop:
         self._velocity_alpha = 0.0
         self._leave_after_stop = False
         self._armed: tuple[float, ...] | None = None
-        # Goal updates found while preparing the next command wait until it is sent.
-        self._held_updates: list[GoalUpdate] | None = None
 
     # -- public, thread-safe -----------------------------------------------------------
     @property
@@ -182,7 +181,7 @@ class ControlLoop:
                 try:
                     msr = endpoint.recv(self.config.link_timeout_s)
                 except EndpointError as err:
-                    self._fail_all(f'FRI socket error: {err}')
+                    self._goals.fail_all(f'FRI socket error: {err}')
                     break
                 if msr is None:
                     self._on_link_timeout()
@@ -194,9 +193,9 @@ class ControlLoop:
         finally:
             if self.config.manage_gc:
                 gc.enable()
-            self._flush_held()
+            self._goals.flush()
             self._state = LoopState.STOPPED
-            self._fail_all('the control loop stopped')
+            self._goals.fail_all('the control loop stopped')
 
     # -- one cycle ----------------------------------------------------------------------
     def _cycle_once(self, msr: MeasurementPacket) -> None:
@@ -222,16 +221,11 @@ class ControlLoop:
             self._q_sent = q
         # The snapshot of what was sent goes out before the goal updates that step made.
         self._publish(msr, rx_ns, sent_ns)
-        self._flush_held()
+        self._goals.flush()
         if self.config.early_answer and self._state is LoopState.COMMAND:
             self._prepare_next()
         if self.config.manage_gc:
             self._collect_garbage()
-
-    def _flush_held(self) -> None:
-        held, self._held_updates = self._held_updates, None
-        for update in held or ():
-            self._outlet(update)
 
     def _prepare_next(self) -> None:
         """
@@ -239,7 +233,8 @@ class ControlLoop:
 
         A goal that this step completes is reported only once the step has been sent.
         """
-        self._held_updates = []
+        # Goal updates found while preparing the next command wait until it is sent.
+        self._goals.hold()
         q = self._command_step(1)
         if self._state is LoopState.COMMAND:
             self._armed = q
@@ -309,7 +304,7 @@ class ControlLoop:
                 self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
                 self._want_command = False
                 self._state = LoopState.MONITOR
-                self._fail_pending(
+                self._goals.fail_pending(
                     f'the KRC did not grant command mode within '
                     f'{self.config.command_mode_timeout_s:g} s (quality '
                     f'{_quality_name(msr.quality)}, KRL phase {_phase_name(phase)})')
@@ -329,7 +324,7 @@ class ControlLoop:
         self._deferred = None
         if self._pending_limits is not None:
             self._apply_limits()
-        pending, self._pending = self._pending, None
+        pending = self._goals.take_pending()
         if pending is not None:
             self._start(pending)
 
@@ -373,7 +368,7 @@ class ControlLoop:
         self._motion = None
         self._motion_kind = MotionKind.IDLE
         self._deferred = None
-        self._end_goal(GoalStatus.FAILED, f'the command guard stopped the arm: {message}')
+        self._goals.end(GoalStatus.FAILED, f'the command guard stopped the arm: {message}')
 
     def _finish_motion(self, motion: object) -> None:
         error = getattr(motion, 'error', '') or getattr(motion, 'blocked', '')
@@ -382,11 +377,11 @@ class ControlLoop:
         self._setpoint = Setpoint.at_rest(self._setpoint.q)
         kind, self._motion_kind = self._motion_kind, MotionKind.IDLE
         if kind is MotionKind.STOPPING:
-            self._end_goal(GoalStatus.SUCCEEDED, 'stopped')
+            self._goals.end(GoalStatus.SUCCEEDED, 'stopped')
         elif error and kind not in (MotionKind.JOG_CARTESIAN,):
-            self._end_goal(GoalStatus.FAILED, error)
+            self._goals.end(GoalStatus.FAILED, error)
         else:
-            self._end_goal(GoalStatus.SUCCEEDED, 'reached')
+            self._goals.end(GoalStatus.SUCCEEDED, 'reached')
         if self._leave_after_stop:
             self._leave_command_mode()
         deferred, self._deferred = self._deferred, None
@@ -414,17 +409,17 @@ class ControlLoop:
         self._motion = None
         self._motion_kind = MotionKind.IDLE
         self._setpoint = None
-        self._fail_all(reason)
+        self._goals.fail_all(reason)
         return mirror_joint_position(msr)
 
     def _on_link_timeout(self) -> None:
         self._timeouts += 1
         self._armed = None
         self._endpoint.disarm()
-        self._flush_held()
+        self._goals.flush()
         if self._state in (LoopState.COMMAND, LoopState.REQUESTING):
-            self._fail_all(f'no measurement from the KRC for '
-                           f'{self.config.link_timeout_s * 1e3:.0f} ms')
+            self._goals.fail_all(f'no measurement from the KRC for '
+                                 f'{self.config.link_timeout_s * 1e3:.0f} ms')
         if self._state is not LoopState.WAITING:
             self._state = LoopState.WAITING
             self._motion = None
@@ -440,7 +435,7 @@ class ControlLoop:
         self._endpoint.disarm()
         self._motion = None
         self._motion_kind = MotionKind.IDLE
-        self._fail_all(self._fault)
+        self._goals.fail_all(self._fault)
         hold = self._q_sent if self._state is LoopState.COMMAND else mirror_joint_position(msr)
         try:
             self._endpoint.answer(hold)
@@ -450,6 +445,7 @@ class ControlLoop:
     # -- requests -----------------------------------------------------------------------
     def _drain_inbox(self) -> None:
         inbox = self._inbox
+        goals = self._goals
         while inbox:
             request = inbox.popleft()
             kind = request.kind
@@ -459,39 +455,31 @@ class ControlLoop:
                 self._override = float(request.payload)
                 if self._motion is not None:
                     self._motion.set_override(self._override)
-                self._report(request.goal_id, GoalStatus.SUCCEEDED, 'override set')
+                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'override set')
             elif kind is RequestKind.COMMAND_MODE:
                 self._on_command_mode(request)
             elif kind is RequestKind.SET_LIMITS:
                 self._pending_limits = request.payload
                 if self._motion is None and self._guard is not None:
                     self._apply_limits()
-                self._report(request.goal_id, GoalStatus.SUCCEEDED,
-                             'limits set (a running motion keeps its own until it ends)')
+                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED,
+                                   'limits set (a running motion keeps its own until it ends)')
             elif kind is RequestKind.SET_TOOL:
                 self._tool_name = request.payload
                 self._tool = self.config.tools[request.payload]
-                self._report(request.goal_id, GoalStatus.SUCCEEDED, 'tool set')
+                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'tool set')
             elif self._state is LoopState.COMMAND:
                 self._start(request)
             elif kind is RequestKind.STOP:
-                self._fail_pending('stopped')
-                self._report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
+                self._goals.fail_pending('stopped')
+                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
             elif kind in (RequestKind.JOG_JOINTS, RequestKind.JOG_CARTESIAN,
-                          RequestKind.STREAM_JOINTS) and self._pending is not None \
-                    and self._pending.kind is kind:
-                self._pending = request
+                          RequestKind.STREAM_JOINTS) and goals.pending is not None \
+                    and goals.pending.kind is kind:
+                goals.pending = request  # the newest target replaces the waiting one
             else:
-                self._queue_until_command_mode(request)
-
-    def _queue_until_command_mode(self, request: Request) -> None:
-        if self._pending is not None:
-            self._report(self._pending.goal_id, GoalStatus.CANCELLED,
-                         f'superseded by goal {request.goal_id}')
-        self._pending = request
-        self._want_command = True
-        if request.goal_id:
-            self._report(request.goal_id, GoalStatus.PENDING, 'waiting for command mode')
+                goals.queue(request)
+                self._want_command = True
 
     def _on_command_mode(self, request: Request) -> None:
         wanted = bool(request.payload)
@@ -507,9 +495,9 @@ class ControlLoop:
                 self._start(Request(RequestKind.STOP, 0))
         else:
             self._want_command = False
-            self._fail_pending('command mode was released')
-        self._report(request.goal_id, GoalStatus.SUCCEEDED,
-                     'command mode requested' if wanted else 'monitor mode requested')
+            self._goals.fail_pending('command mode was released')
+        self._goals.report(request.goal_id, GoalStatus.SUCCEEDED,
+                           'command mode requested' if wanted else 'monitor mode requested')
 
     def _start(self, request: Request) -> None:
         """Start (or re-target) a motion in command mode, blending where the motion allows."""
@@ -519,44 +507,41 @@ class ControlLoop:
         if kind is RequestKind.STOP:
             self._deferred = None
             if not moving:
-                self._report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
+                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
                 return
             motion.stop()
-            self._end_goal(GoalStatus.CANCELLED, 'stopped')
+            self._goals.end(GoalStatus.CANCELLED, 'stopped')
             self._adopt(request.goal_id, motion, MotionKind.STOPPING)
             return
         if moving and self._continues(motion, request):
             try:
                 self._feed(motion, request)
             except (BridgeError, ValueError) as err:
-                self._report(request.goal_id, GoalStatus.FAILED, str(err))
+                self._goals.report(request.goal_id, GoalStatus.FAILED, str(err))
             return
         if moving and (not motion.can_blend or kind in _NEEDS_REST):
             # Stop the running motion first; the request starts from rest.
             motion.stop()
-            self._end_goal(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
+            self._goals.end(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
             self._motion_kind = MotionKind.STOPPING
             if self._deferred is not None:
-                self._report(self._deferred.goal_id, GoalStatus.CANCELLED,
-                             f'superseded by goal {request.goal_id}')
+                self._goals.report(self._deferred.goal_id, GoalStatus.CANCELLED,
+                                   f'superseded by goal {request.goal_id}')
             self._deferred = request
             return
         start = motion.setpoint if moving else self._setpoint
         try:
             new, new_kind = self._build(request, start)
         except (BridgeError, ValueError) as err:
-            self._report(request.goal_id, GoalStatus.FAILED, str(err))
+            self._goals.report(request.goal_id, GoalStatus.FAILED, str(err))
             return
-        if self._goal_id and request.goal_id != self._goal_id:
-            self._end_goal(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
+        self._goals.supersede(request.goal_id)
         self._adopt(request.goal_id, new, new_kind)
 
     def _adopt(self, goal_id: int, motion: object, kind: MotionKind) -> None:
         self._motion = motion
         self._motion_kind = kind
-        if goal_id:
-            self._goal_id = goal_id
-            self._report(goal_id, GoalStatus.ACTIVE, kind.name.lower())
+        self._goals.activate(goal_id, kind.name.lower())
 
     def _continues(self, motion: object, request: Request) -> bool:
         """Return True if ``request`` re-targets the running ``motion`` of the same kind."""
@@ -580,10 +565,9 @@ class ControlLoop:
             motion.set_target(request.payload[0])
         else:
             motion.set_target(request.payload)
-        if request.goal_id and request.goal_id != self._goal_id:
-            self._end_goal(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
-            self._goal_id = request.goal_id
-            self._report(request.goal_id, GoalStatus.ACTIVE, self._motion_kind.name.lower())
+        if request.goal_id and request.goal_id != self._goals.active:
+            self._goals.supersede(request.goal_id)
+            self._goals.activate(request.goal_id, self._motion_kind.name.lower())
 
     def _build(self, request: Request, start: Setpoint) -> tuple[object, MotionKind]:
         """Create the motion object for a request (raises on a bad or impossible request)."""
@@ -636,28 +620,6 @@ class ControlLoop:
         self._guard = CommandGuard(limits, self._dt)
         self._guard.reset(self._setpoint.q if self._setpoint else self._q_sent)
 
-    # -- goal bookkeeping -----------------------------------------------------------------
-    def _report(self, goal_id: int, status: GoalStatus, reason: str) -> None:
-        if goal_id:
-            update = GoalUpdate(goal_id, status, reason)
-            if self._held_updates is not None:
-                self._held_updates.append(update)
-            else:
-                self._outlet(update)
-
-    def _end_goal(self, status: GoalStatus, reason: str) -> None:
-        goal_id, self._goal_id = self._goal_id, 0
-        self._report(goal_id, status, reason)
-
-    def _fail_pending(self, reason: str) -> None:
-        pending, self._pending = self._pending, None
-        if pending is not None:
-            self._report(pending.goal_id, GoalStatus.FAILED, reason)
-
-    def _fail_all(self, reason: str) -> None:
-        self._end_goal(GoalStatus.FAILED, reason)
-        self._fail_pending(reason)
-
     # -- after the answer ------------------------------------------------------------------
     def _publish(self, msr: MeasurementPacket, rx_ns: int, sent_ns: int) -> None:
         """Velocity estimate, FK of the measured joints and the snapshot (after sending)."""
@@ -686,7 +648,7 @@ class ControlLoop:
             msr.answer_rate, msr.latency, msr.jitter, msr.miss_rate, msr.miss_counter,
             self._rx_period_s, (sent_ns - rx_ns) * 1e-9, stats.lost, stats.duplicates,
             stats.stale, stats.rejected_total, stats.foreign, self._timeouts,
-            self._guard_trips, self._guard_rule, self._motion_kind, self._goal_id,
+            self._guard_trips, self._guard_rule, self._motion_kind, self._goals.active,
             self._override, self._fault))
 
 

@@ -30,6 +30,9 @@ or a joint vector at rest. Then, once per cycle::
     motion.set_override(x)      # any time: the rest is re-timed smoothly from the state
     motion.stop()               # any time: time-optimal jerk-limited stop, 100 % limits
 
+:class:`~lwr4_fri_bridge.motion.base.Motion` states as a protocol what of this the control
+loop relies on.
+
 ``motion.can_blend`` says whether a new motion may start from a *moving* ``setpoint``:
 True for the Ruckig-driven joint motions (their ``v``/``a`` are the exact derivatives of the
 commanded curve, so the next motion continues it without a jump in position, velocity or
@@ -93,6 +96,7 @@ A new goal while something moves: ``motion.set_target(q)`` on a JointMotion (a b
 ``motion.stop()`` and start the next one once ``motion.done``.
 """
 
+from lwr4_fri_bridge.motion.base import Motion
 from lwr4_fri_bridge.motion.common import MotionLimits, MotionState, Setpoint
 from lwr4_fri_bridge.motion.guard import (CommandGuard, GuardResult, GuardRule,
                                           quantisation_tolerance, stream_violations)
@@ -106,7 +110,7 @@ MOTION_TYPES = (JointMotion, JointStream, StopMotion, JointJog, CartesianJog, Li
 
 __all__ = [
     'CartesianJog', 'CommandGuard', 'GuardResult', 'GuardRule', 'JointJog', 'JointMotion',
-    'JointStream', 'LinearMotion', 'MOTION_TYPES', 'MotionLimits', 'MotionState', 'Setpoint',
-    'StopMotion', 'cartesian_step', 'joint_step', 'plan_linear', 'quantisation_tolerance',
-    'stream_violations',
+    'JointStream', 'LinearMotion', 'MOTION_TYPES', 'Motion', 'MotionLimits', 'MotionState',
+    'Setpoint', 'StopMotion', 'cartesian_step', 'joint_step', 'plan_linear',
+    'quantisation_tolerance', 'stream_violations',
 ]

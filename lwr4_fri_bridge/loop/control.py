@@ -1,11 +1,12 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The control loop: one thread owns the FRI endpoint and answers every measurement.
+The control loop's FRI session: one thread owns the endpoint and answers every measurement.
 
 The robot paces the loop. Each cycle it blocks on the next measurement, drains the request
-mailbox, decides the command (mirror the KRC outside command mode; otherwise step the
-active motion), passes it through the command guard and sends it. Only then does it do
+mailbox, decides the command (mirror the KRC outside command mode; otherwise the
+:class:`~lwr4_fri_bridge.loop.executor.MotionExecutor` steps the active motion and passes
+it through the command guard) and sends it. Only then does it do
 the bookkeeping that the answer does not depend on: the velocity estimate, forward
 kinematics of the measured joints, and the immutable :class:`Snapshot` handed to the
 ``outlet`` callable (a latest-value slot, a deque or a socket: it must never block).
@@ -33,20 +34,17 @@ import gc
 import math
 import threading
 import time
-from typing import Callable
+from typing import Callable, Sequence
 
-from lwr4_fri_bridge.errors import BridgeError, EndpointError, MotionError
+from lwr4_fri_bridge.errors import EndpointError
 from lwr4_fri_bridge.fri import handshake
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
 from lwr4_fri_bridge.kinematics import chain
 from lwr4_fri_bridge.loop.config import LoopConfig
+from lwr4_fri_bridge.loop.executor import MotionExecutor
 from lwr4_fri_bridge.loop.goals import GoalBook
-from lwr4_fri_bridge.loop.messages import (GoalStatus, LoopState, MotionKind, Request, RequestKind,
-                                           Snapshot)
-from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointMotion, JointStream,
-                                    MotionLimits, Setpoint)
-from lwr4_fri_bridge.motion.common import check_planned_start
+from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Request, RequestKind, Snapshot
 from lwr4_fri_bridge.robot_types import FriQuality, N_JOINTS
 
 Outlet = Callable[[object], None]
@@ -56,10 +54,6 @@ _MAX_CATCH_UP_STEPS = 5
 GC_YOUNG_EVERY = 50
 #: With ``manage_gc``: a full collection outside command mode every this many cycles.
 GC_FULL_EVERY = 5000
-
-
-#: Requests whose motion must start at rest (a running motion is stopped first).
-_NEEDS_REST = (RequestKind.MOVE_LINEAR, RequestKind.JOG_CARTESIAN, RequestKind.MOVE_TRAJECTORY)
 
 
 def _reason_text(msr: MeasurementPacket) -> str:
@@ -75,7 +69,11 @@ def _reason_text(msr: MeasurementPacket) -> str:
 
 class ControlLoop:
     """
-    The 1 kHz loop around one :class:`FriEndpoint`.
+    The FRI session around one :class:`FriEndpoint`: state machine, fallbacks, link timeout.
+
+    It answers every measurement, runs the request inbox and publishes the snapshots; what
+    moves the arm in command mode is its :class:`MotionExecutor`, goal bookkeeping its
+    :class:`GoalBook`.
 
     :param config: loop settings
     :param outlet: called with every :class:`Snapshot` and :class:`GoalUpdate`; must not block
@@ -84,7 +82,7 @@ class ControlLoop:
 
     def __init__(self, config: LoopConfig, outlet: Outlet, *,
                  endpoint: FriEndpoint | None = None) -> None:
-        """Bind the endpoint (unless given) and prepare the motion objects."""
+        """Bind the endpoint (unless given); start WAITING for the KRC."""
         self.config = config
         self._outlet = outlet
         self._endpoint = endpoint or FriEndpoint(config.bind_address, config.port,
@@ -94,32 +92,20 @@ class ControlLoop:
         self._thread: threading.Thread | None = None
         self._state = LoopState.WAITING
         self._dt = 0.0
-        self._limits = config.limits
-        self._pending_limits: MotionLimits | None = None
-        self._deferred: Request | None = None
-        self._guard: CommandGuard | None = None
-        self._motion: object | None = None
-        self._motion_kind = MotionKind.IDLE
         self._goals = GoalBook(outlet)
+        self._executor = MotionExecutor(config, self._goals)
         self._want_command = False
         self._request_t = 0.0
-        self._override = 1.0
-        self._tool_name = config.active_tool
-        self._tool = config.tools[config.active_tool]
-        self._setpoint: Setpoint | None = None
         self._q_sent: tuple[float, ...] = (0.0,) * N_JOINTS
         self._fault = ''
         self._cycle = 0
         self._timeouts = 0
-        self._guard_trips = 0
-        self._guard_rule = 'none'
         self._q_prev: tuple[float, ...] | None = None
         self._qd: list[float] = [0.0] * N_JOINTS
         self._last_rx_ns = 0
         self._rx_period_s = 0.0
         self._lost_seen = 0
         self._velocity_alpha = 0.0
-        self._leave_after_stop = False
         self._armed: tuple[float, ...] | None = None
 
     # -- public, thread-safe -----------------------------------------------------------
@@ -135,29 +121,8 @@ class ControlLoop:
             self._stop.set()  # also when no measurement arrives to drain the inbox
 
     def warm_up(self) -> None:
-        """
-        Exercise every motion type once before the first measurement.
-
-        The first construction of a Ruckig planner and the first IK, guard and stop cost
-        milliseconds (lazy initialisation); paid here, they cannot delay an answer later.
-        """
-        start = Setpoint.at_rest((0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0))
-        guard = CommandGuard(self._limits, 0.001)
-        guard.reset(start.q)
-        target = (0.1, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0)
-        motions = [JointMotion(self._limits, 0.001, start, target),
-                   JointStream(self._limits, 0.001, start),
-                   JointJog(self._limits, 0.001, start),
-                   CartesianJog(self._limits, 0.001, start)]
-        motions[1].set_target(target)
-        motions[2].command((0.1,) * N_JOINTS)
-        motions[3].command((0.01, 0.0, 0.0, 0.0, 0.0, 0.0))
-        for motion in motions:
-            for _ in range(3):
-                guard.check(motion.step().q)
-            motion.stop()
-            motion.step()
-            guard.reset(start.q)
+        """Exercise every motion type once before the first measurement (see the executor)."""
+        self._executor.warm_up()
 
     def start(self) -> None:
         """Run the loop in a daemon thread."""
@@ -258,11 +223,7 @@ class ControlLoop:
             # First-order low-pass of the joint velocity estimate at this cycle time.
             self._velocity_alpha = 1.0 - math.exp(
                 -2.0 * math.pi * self.config.velocity_cutoff_hz * dt)
-            self._guard = CommandGuard(self._limits, dt)
-            self._motion = None
-            self._motion_kind = MotionKind.IDLE
-            if self._setpoint is not None:
-                self._guard.reset(self._setpoint.q)
+            self._executor.set_cycle_time(dt)
 
     def _decide(self, msr: MeasurementPacket, steps: int,
                 armed: tuple[float, ...] | None = None) -> tuple[float, ...]:
@@ -308,90 +269,27 @@ class ControlLoop:
                     f'the KRC did not grant command mode within '
                     f'{self.config.command_mode_timeout_s:g} s (quality '
                     f'{_quality_name(msr.quality)}, KRL phase {_phase_name(phase)})')
-        q = mirror_joint_position(msr)
-        self._setpoint = None
-        return q
+        self._executor.leave()
+        return mirror_joint_position(msr)
 
     def _enter_command(self, msr: MeasurementPacket) -> None:
         q0 = mirror_joint_position(msr)
         self._state = LoopState.COMMAND
         self._want_command = True
         self._fault = ''
-        self._setpoint = Setpoint.at_rest(q0)
-        self._guard.reset(q0)
-        self._motion = None
-        self._motion_kind = MotionKind.IDLE
-        self._deferred = None
-        if self._pending_limits is not None:
-            self._apply_limits()
+        self._executor.enter(q0)
         pending = self._goals.take_pending()
         if pending is not None:
-            self._start(pending)
+            self._executor.start(pending)
 
-    def _command_step(self, steps: int) -> tuple[float, ...]:
-        """
-        Step the active motion and guard each step; return the command to send.
-
-        ``steps`` is 1 plus the number of measurements lost since the last answer: the
-        motion (and the guard's history) advances one step per KRC cycle, so the stream
-        stays smooth in the KRC's time, which bridged the lost cycles by extrapolation.
-        ``steps`` 0 (entering command mode) sends the start setpoint itself.
-        """
-        motion = self._motion
-        guard = self._guard
-        if guard.holding:
-            return self._hold_step()
-        q = self._q_sent
-        for _ in range(max(1, steps)):
-            if motion is not None and steps:
-                self._setpoint = motion.step()
-            q, result = guard.check(self._setpoint.q)
-            if not result.ok:
-                self._guard_trips += 1
-                self._guard_rule = result.rule.name.lower()
-                if result.holding:
-                    self._on_guard_hold(result.message)
-                    return q
-        if motion is not None and motion is self._motion and motion.done:
-            self._finish_motion(motion)
-        return q
-
-    def _hold_step(self) -> tuple[float, ...]:
-        """Let the guard brake on its own; once it is at rest, hold there."""
-        q, _ = self._guard.check(self._guard.position)
-        if self._guard.at_rest:
-            self._guard.reset(q)
-            self._setpoint = Setpoint.at_rest(q)
-        return q
-
-    def _on_guard_hold(self, message: str) -> None:
-        self._motion = None
-        self._motion_kind = MotionKind.IDLE
-        self._deferred = None
-        self._goals.end(GoalStatus.FAILED, f'the command guard stopped the arm: {message}')
-
-    def _finish_motion(self, motion: object) -> None:
-        error = getattr(motion, 'error', '') or getattr(motion, 'blocked', '')
-        self._motion = None
-        # Done means at rest; drop velocity estimates (a Cartesian jog's) below float noise.
-        self._setpoint = Setpoint.at_rest(self._setpoint.q)
-        kind, self._motion_kind = self._motion_kind, MotionKind.IDLE
-        if kind is MotionKind.STOPPING:
-            self._goals.end(GoalStatus.SUCCEEDED, 'stopped')
-        elif error and kind not in (MotionKind.JOG_CARTESIAN,):
-            self._goals.end(GoalStatus.FAILED, error)
-        else:
-            self._goals.end(GoalStatus.SUCCEEDED, 'reached')
-        if self._leave_after_stop:
+    def _command_step(self, steps: int) -> Sequence[float]:
+        """Step the executor (:meth:`MotionExecutor.step`); leave command mode when released."""
+        q, released = self._executor.step(steps)
+        if released:
             self._leave_command_mode()
-        deferred, self._deferred = self._deferred, None
-        if deferred is not None:
-            self._start(deferred)
-        elif self._pending_limits is not None:
-            self._apply_limits()
+        return q
 
     def _leave_command_mode(self) -> None:
-        self._leave_after_stop = False
         self._want_command = False
         self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
 
@@ -399,16 +297,14 @@ class ControlLoop:
         if not self._want_command and msr.power:
             # We asked for monitor mode ourselves: a normal end of the session.
             self._state = LoopState.MONITOR
-            self._setpoint = None
+            self._executor.leave()
             return mirror_joint_position(msr)
         reason = _reason_text(msr)
         self._fault = reason
         self._state = LoopState.FAULTED
         self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
         self._want_command = False
-        self._motion = None
-        self._motion_kind = MotionKind.IDLE
-        self._setpoint = None
+        self._executor.abort()
         self._goals.fail_all(reason)
         return mirror_joint_position(msr)
 
@@ -422,9 +318,7 @@ class ControlLoop:
                                  f'{self.config.link_timeout_s * 1e3:.0f} ms')
         if self._state is not LoopState.WAITING:
             self._state = LoopState.WAITING
-            self._motion = None
-            self._motion_kind = MotionKind.IDLE
-            self._setpoint = None
+            self._executor.abort()
             self._want_command = False
             self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
 
@@ -433,8 +327,7 @@ class ControlLoop:
         self._fault = f'internal error in the control loop: {type(err).__name__}: {err}'
         self._armed = None
         self._endpoint.disarm()
-        self._motion = None
-        self._motion_kind = MotionKind.IDLE
+        self._executor.abort(keep_setpoint=True)
         self._goals.fail_all(self._fault)
         hold = self._q_sent if self._state is LoopState.COMMAND else mirror_joint_position(msr)
         try:
@@ -452,27 +345,22 @@ class ControlLoop:
             if kind is RequestKind.SHUTDOWN:
                 self._stop.set()
             elif kind is RequestKind.SET_OVERRIDE:
-                self._override = float(request.payload)
-                if self._motion is not None:
-                    self._motion.set_override(self._override)
-                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'override set')
+                self._executor.set_override(float(request.payload))
+                goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'override set')
             elif kind is RequestKind.COMMAND_MODE:
                 self._on_command_mode(request)
             elif kind is RequestKind.SET_LIMITS:
-                self._pending_limits = request.payload
-                if self._motion is None and self._guard is not None:
-                    self._apply_limits()
-                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED,
-                                   'limits set (a running motion keeps its own until it ends)')
+                self._executor.set_limits(request.payload, self._q_sent)
+                goals.report(request.goal_id, GoalStatus.SUCCEEDED,
+                             'limits set (a running motion keeps its own until it ends)')
             elif kind is RequestKind.SET_TOOL:
-                self._tool_name = request.payload
-                self._tool = self.config.tools[request.payload]
-                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'tool set')
+                self._executor.set_tool(request.payload)
+                goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'tool set')
             elif self._state is LoopState.COMMAND:
-                self._start(request)
+                self._executor.start(request)
             elif kind is RequestKind.STOP:
-                self._goals.fail_pending('stopped')
-                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
+                goals.fail_pending('stopped')
+                goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
             elif kind in (RequestKind.JOG_JOINTS, RequestKind.JOG_CARTESIAN,
                           RequestKind.STREAM_JOINTS) and goals.pending is not None \
                     and goals.pending.kind is kind:
@@ -483,142 +371,18 @@ class ControlLoop:
 
     def _on_command_mode(self, request: Request) -> None:
         wanted = bool(request.payload)
-        self._leave_after_stop = False
+        self._executor.cancel_release()
         if wanted:
             self._want_command = True
         elif self._state is LoopState.COMMAND:
             # Stop first (jerk-limited), then hand the arm back to the KRC.
-            if self._motion is None:
+            if self._executor.release():
                 self._leave_command_mode()
-            else:
-                self._leave_after_stop = True
-                self._start(Request(RequestKind.STOP, 0))
         else:
             self._want_command = False
             self._goals.fail_pending('command mode was released')
         self._goals.report(request.goal_id, GoalStatus.SUCCEEDED,
                            'command mode requested' if wanted else 'monitor mode requested')
-
-    def _start(self, request: Request) -> None:
-        """Start (or re-target) a motion in command mode, blending where the motion allows."""
-        kind = request.kind
-        motion = self._motion
-        moving = motion is not None and not motion.done
-        if kind is RequestKind.STOP:
-            self._deferred = None
-            if not moving:
-                self._goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
-                return
-            motion.stop()
-            self._goals.end(GoalStatus.CANCELLED, 'stopped')
-            self._adopt(request.goal_id, motion, MotionKind.STOPPING)
-            return
-        if moving and self._continues(motion, request):
-            try:
-                self._feed(motion, request)
-            except (BridgeError, ValueError) as err:
-                self._goals.report(request.goal_id, GoalStatus.FAILED, str(err))
-            return
-        if moving and (not motion.can_blend or kind in _NEEDS_REST):
-            # Stop the running motion first; the request starts from rest.
-            motion.stop()
-            self._goals.end(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
-            self._motion_kind = MotionKind.STOPPING
-            if self._deferred is not None:
-                self._goals.report(self._deferred.goal_id, GoalStatus.CANCELLED,
-                                   f'superseded by goal {request.goal_id}')
-            self._deferred = request
-            return
-        start = motion.setpoint if moving else self._setpoint
-        try:
-            new, new_kind = self._build(request, start)
-        except (BridgeError, ValueError) as err:
-            self._goals.report(request.goal_id, GoalStatus.FAILED, str(err))
-            return
-        self._goals.supersede(request.goal_id)
-        self._adopt(request.goal_id, new, new_kind)
-
-    def _adopt(self, goal_id: int, motion: object, kind: MotionKind) -> None:
-        self._motion = motion
-        self._motion_kind = kind
-        self._goals.activate(goal_id, kind.name.lower())
-
-    def _continues(self, motion: object, request: Request) -> bool:
-        """Return True if ``request`` re-targets the running ``motion`` of the same kind."""
-        if self._motion_kind is MotionKind.STOPPING:
-            return False
-        kind = request.kind
-        return ((kind is RequestKind.MOVE_JOINTS and type(motion) is JointMotion
-                 and request.payload[1] is None)
-                or (kind is RequestKind.STREAM_JOINTS and type(motion) is JointStream)
-                or (kind is RequestKind.JOG_JOINTS and type(motion) is JointJog)
-                or (kind is RequestKind.JOG_CARTESIAN and type(motion) is CartesianJog
-                    and motion.frame == request.payload[1]))
-
-    def _feed(self, motion: object, request: Request) -> None:
-        kind = request.kind
-        if kind is RequestKind.JOG_JOINTS:
-            motion.command(request.payload)
-        elif kind is RequestKind.JOG_CARTESIAN:
-            motion.command(request.payload[0])
-        elif kind is RequestKind.MOVE_JOINTS:
-            motion.set_target(request.payload[0])
-        else:
-            motion.set_target(request.payload)
-        if request.goal_id and request.goal_id != self._goals.active:
-            self._goals.supersede(request.goal_id)
-            self._goals.activate(request.goal_id, self._motion_kind.name.lower())
-
-    def _build(self, request: Request, start: Setpoint) -> tuple[object, MotionKind]:
-        """Create the motion object for a request (raises on a bad or impossible request)."""
-        kind = request.kind
-        limits, dt, override = self._limits, self._dt, self._override
-        payload = request.payload
-        if kind is RequestKind.MOVE_JOINTS:
-            goal, speed = payload
-            return (JointMotion(limits, dt, start, goal, override=override, speed=speed),
-                    MotionKind.JOINT)
-        if kind is RequestKind.STREAM_JOINTS:
-            motion = JointStream(limits, dt, start, override=override,
-                                 timeout_s=self.config.stream_timeout_s)
-            motion.set_target(payload)
-            return motion, MotionKind.STREAM
-        if kind is RequestKind.JOG_JOINTS:
-            motion = JointJog(limits, dt, start, override=override,
-                              timeout_s=self.config.jog_timeout_s)
-            motion.command(payload)
-            return motion, MotionKind.JOG_JOINT
-        if kind is RequestKind.JOG_CARTESIAN:
-            twist, frame = payload
-            motion = CartesianJog(limits, dt, start, frame=frame, tool=self._tool_matrix(),
-                                  override=override, timeout_s=self.config.jog_timeout_s)
-            motion.command(twist)
-            return motion, MotionKind.JOG_CARTESIAN
-        if kind is RequestKind.MOVE_LINEAR:
-            check_planned_start(payload.setpoint.q, start, 'LIN', position_tol=1e-6,
-                                speed_tol=1e-9)
-            if payload.dt != dt:
-                raise MotionError(f'LIN was planned for a {payload.dt * 1e3:g} ms cycle; the '
-                                  f'FRI cycle is {dt * 1e3:g} ms')
-            payload.set_override(override)
-            return payload, MotionKind.LINEAR
-        if kind is RequestKind.MOVE_TRAJECTORY:
-            executor = payload.executor(dt, limits)
-            executor.start(start)
-            return executor, MotionKind.TRAJECTORY
-        raise MotionError(f'unknown request {kind!r}')
-
-    def _tool_matrix(self) -> list[list[float]] | None:
-        rows = self._tool
-        if rows is None:
-            return None
-        return [list(rows[0:4]), list(rows[4:8]), list(rows[8:12]), [0.0, 0.0, 0.0, 1.0]]
-
-    def _apply_limits(self) -> None:
-        limits, self._pending_limits = self._pending_limits, None
-        self._limits = limits
-        self._guard = CommandGuard(limits, self._dt)
-        self._guard.reset(self._setpoint.q if self._setpoint else self._q_sent)
 
     # -- after the answer ------------------------------------------------------------------
     def _publish(self, msr: MeasurementPacket, rx_ns: int, sent_ns: int) -> None:
@@ -636,7 +400,9 @@ class ControlLoop:
                 qd[i] += alpha * ((q[i] - q_prev[i]) / dt - qd[i])
         self._q_prev = q
         flange = chain.flange_rows(q)
-        tcp = flange if self._tool is None else chain.compose_rows(flange, self._tool)
+        executor = self._executor
+        tool = executor.tool
+        tcp = flange if tool is None else chain.compose_rows(flange, tool)
         stats = self._endpoint.stats
         self._cycle += 1
         self._outlet(Snapshot(
@@ -644,12 +410,12 @@ class ControlLoop:
             msr.power, msr.error, msr.warning, msr.krl_int[handshake.PHASE_INDEX - 1],
             msr.krl_int[handshake.REASON_INDEX - 1], dt, q, tuple(self._qd), msr.msr_jnt_trq,
             msr.est_ext_jnt_trq, msr.est_ext_tcp_ft, self._q_sent,
-            mirror_joint_position(msr), msr.msr_cart_pos, tcp, self._tool_name,
+            mirror_joint_position(msr), msr.msr_cart_pos, tcp, executor.tool_name,
             msr.answer_rate, msr.latency, msr.jitter, msr.miss_rate, msr.miss_counter,
             self._rx_period_s, (sent_ns - rx_ns) * 1e-9, stats.lost, stats.duplicates,
             stats.stale, stats.rejected_total, stats.foreign, self._timeouts,
-            self._guard_trips, self._guard_rule, self._motion_kind, self._goals.active,
-            self._override, self._fault))
+            executor.guard_trips, executor.guard_rule, executor.kind, self._goals.active,
+            executor.override, self._fault))
 
 
 def _quality_name(value: int) -> str:

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from pathlib import Path
 import signal
@@ -11,12 +12,14 @@ import subprocess
 import sys
 import time
 
-from lwr4_fri_bridge.errors import JointLimitError, KinematicsError, MotionError
+from lwr4_fri_bridge.errors import EndpointError, JointLimitError, KinematicsError, MotionError
+from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.kinematics.pose import quaternion_from_matrix
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, MotionKind
+from lwr4_fri_bridge.loop.transport import PROCESS_MODULE
 from lwr4_fri_bridge.motion import MotionLimits, stream_violations
 import numpy as np
 import pytest
@@ -360,3 +363,14 @@ def test_thread_transport_runs_the_same_motions(tmp_path):
     finally:
         rig.close()
     assert_within_limits(rec)
+
+
+def test_the_loop_process_starts_and_reports_a_port_it_cannot_bind():
+    """``python -m PROCESS_MODULE`` runs the loop; its bind error comes back as EndpointError."""
+    assert importlib.util.find_spec(PROCESS_MODULE) is not None
+    taken = FriEndpoint('127.0.0.1', 0)
+    try:
+        with pytest.raises(EndpointError, match='cannot bind UDP 127.0.0.1:'):
+            LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=taken.address[1]))
+    finally:
+        taken.close()

@@ -4,283 +4,52 @@
 The thread-safe API over a running control loop, in this process or in a child process.
 
 :class:`LoopClient` is what the layers above use (the ROS node, the CLIs, tests). Every
-motion call validates its input, does the heavy planning in the caller's thread (inverse
-kinematics of a PTP goal, validation of a LIN path) and posts a small request; it returns a
-:class:`MotionHandle` that completes, fails or is cancelled. Callers never touch the socket.
+motion call validates its input here, once: the layers below (the request, the loop, the
+motion, the socket) take the vectors as given. It does the heavy planning in the caller's
+thread (inverse kinematics of a PTP goal, validation of a LIN path) and posts a small
+request; it returns a :class:`~lwr4_fri_bridge.loop.handles.MotionHandle` that completes,
+fails or is cancelled. Callers never touch the socket.
 
-Two transports carry requests in and snapshots/goal updates out:
-
-* :class:`ThreadTransport` runs the :class:`ControlLoop` in a thread of this process;
-* :class:`ProcessTransport` runs it in a child process of its own, so that the interpreter
-  lock of this process (ROS callbacks, publishing at 1 kHz) never delays an answer to the
-  KRC. Events come back over a non-blocking Unix datagram socket: the loop drops a snapshot
-  rather than wait, and keeps goal updates until they are sent.
-
-Listeners registered with :meth:`LoopClient.add_listener` get every snapshot in the
-transport's dispatcher thread, in order.
+Requests travel over a transport (:mod:`lwr4_fri_bridge.loop.transport`): the loop in a
+thread of this process or in a child process. Listeners registered with
+:meth:`LoopClient.add_listener` get every snapshot in the transport's dispatcher thread,
+in order.
 """
 
 from __future__ import annotations
 
-from collections import deque
 import itertools
 import math
-import os
-import pickle
-import socket
-import subprocess
-import sys
-import threading
 import time
 from typing import Callable
 
 from lwr4_fri_bridge import kinematics
-from lwr4_fri_bridge.errors import BridgeError, EndpointError, MotionError
+from lwr4_fri_bridge.errors import BridgeError, MotionError
 from lwr4_fri_bridge.loop.config import LoopConfig
-from lwr4_fri_bridge.loop.control import ControlLoop
-from lwr4_fri_bridge.loop.messages import (GoalStatus, GoalUpdate, LoopState, MotionKind, Request,
-                                           RequestKind, Snapshot)
+from lwr4_fri_bridge.loop.handles import MotionHandle
+from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Request, RequestKind, Snapshot
+from lwr4_fri_bridge.loop.transport import Listener, ProcessTransport, ThreadTransport, Transport
 from lwr4_fri_bridge.motion import cartesian_step, MotionLimits, plan_linear, Setpoint
 from lwr4_fri_bridge.motion.common import check_within
 from lwr4_fri_bridge.motion.trajectory import plan_trajectory
+from lwr4_fri_bridge.motion.transforms import rows_from_matrix, rows_matrix
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, N_JOINTS
 
-Listener = Callable[[Snapshot], None]
-_POLL_S = 0.0005
 #: Poses in the path returned with a PTP or LIN goal.
 PATH_SAMPLES = 25
 Rows = tuple[float, ...]
-
-
-class MotionHandle:
-    """
-    The caller's view of one goal: completes, fails or is cancelled.
-
-    The loop never waits on it: it only posts updates, and :meth:`wait` polls.
-    """
-
-    def __init__(self, goal_id: int, client: LoopClient | None = None) -> None:
-        """Start as PENDING."""
-        self.goal_id = goal_id
-        self.status = GoalStatus.PENDING
-        self.reason = ''
-        self._client = client
-
-    @property
-    def done(self) -> bool:
-        """Return True once the goal succeeded, failed or was cancelled."""
-        return self.status.done
-
-    @property
-    def succeeded(self) -> bool:
-        """Return True if the goal was reached."""
-        return self.status is GoalStatus.SUCCEEDED
-
-    def wait(self, timeout_s: float | None = None) -> GoalStatus:
-        """
-        Wait until the goal is done or the timeout passes.
-
-        :param timeout_s: seconds, or None to wait for ever
-        :return: the status at return
-        """
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while not self.status.done and (deadline is None or time.monotonic() < deadline):
-            time.sleep(0.002)
-        return self.status
-
-    def cancel(self) -> None:
-        """Stop the arm (jerk-limited) if this goal is still running."""
-        if self._client is not None and not self.done:
-            self._client.stop()
-
-    def _update(self, status: GoalStatus, reason: str) -> None:
-        if not self.status.done:
-            self.reason = reason
-            self.status = status
-
-    def __repr__(self) -> str:
-        """Show id, status and reason."""
-        return f'MotionHandle({self.goal_id}, {self.status.name}, {self.reason!r})'
-
-
-class _Dispatch:
-    """Shared event handling of both transports: handles, latest snapshot, listeners."""
-
-    def __init__(self) -> None:
-        self.latest: Snapshot | None = None
-        self.handles: dict[int, MotionHandle] = {}
-        self.listeners: list[Listener] = []
-        self.dropped = 0
-
-    def apply(self, event: object) -> None:
-        if type(event) is Snapshot:
-            self.latest = event
-            for listener in self.listeners:
-                listener(event)
-        elif type(event) is GoalUpdate:
-            handle = self.handles.get(event.goal_id)
-            if handle is not None:
-                handle._update(event.status, event.reason)
-                if handle.done:
-                    del self.handles[event.goal_id]
-
-
-#: Interpreter switch interval while a loop thread runs, s (CPython's default is 5 ms).
-THREAD_SWITCH_INTERVAL_S = 1e-4
-
-
-class ThreadTransport:
-    """
-    Run the control loop in a thread of this process.
-
-    Planning (IK, LIN validation) in another thread of this process holds the interpreter
-    lock for long stretches; CPython hands it over only every switch interval, 5 ms by
-    default, longer than a 1 ms FRI cycle. While a thread transport exists the interval is
-    lowered to :data:`THREAD_SWITCH_INTERVAL_S` for the whole process (restored on close).
-    Prefer :class:`ProcessTransport` next to anything busy, such as ROS.
-    """
-
-    def __init__(self, config: LoopConfig) -> None:
-        """Bind the FRI socket and start the loop and the dispatcher threads."""
-        self._switch_interval = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._switch_interval, THREAD_SWITCH_INTERVAL_S))
-        self.dispatch = _Dispatch()
-        self._events: deque[object] = deque()
-        self._loop = ControlLoop(config, self._events.append)
-        self._running = True
-        self._loop.start()
-        self._thread = threading.Thread(target=self._pump, name='lwr4_dispatch', daemon=True)
-        self._thread.start()
-
-    @property
-    def address(self) -> tuple[str, int]:
-        """Return the FRI socket's (address, port)."""
-        return self._loop.address
-
-    def post(self, request: Request) -> None:
-        """Hand a request to the loop."""
-        self._loop.post(request)
-
-    def _pump(self) -> None:
-        events = self._events
-        while self._running:
-            if not events:
-                time.sleep(_POLL_S)
-                continue
-            while events:
-                self.dispatch.apply(events.popleft())
-
-    def close(self) -> None:
-        """Stop the loop and the dispatcher; never raises."""
-        self._loop.stop()
-        self._running = False
-        self._thread.join(2.0)
-        while self._events:
-            self.dispatch.apply(self._events.popleft())
-        sys.setswitchinterval(self._switch_interval)
-
-
-class ProcessTransport:
-    """Run the control loop in a child process (its own interpreter lock)."""
-
-    def __init__(self, config: LoopConfig, *, start_timeout_s: float = 20.0) -> None:
-        """
-        Start the loop process and wait until its FRI socket is bound.
-
-        :raises EndpointError: the child could not bind or did not start in time
-        """
-        self.dispatch = _Dispatch()
-        req_parent, req_child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-        evt_parent, evt_child = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
-        evt_parent.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
-        fds = (req_child.fileno(), evt_child.fileno())
-        # A fresh interpreter (not multiprocessing): nothing of this process is re-imported.
-        self._process = subprocess.Popen(
-            [sys.executable, '-m', 'lwr4_fri_bridge.loop.process', str(fds[0]), str(fds[1])],
-            stdin=subprocess.PIPE, pass_fds=fds)
-        self._process.stdin.write(pickle.dumps(config, pickle.HIGHEST_PROTOCOL))
-        self._process.stdin.close()
-        req_child.close()
-        evt_child.close()
-        self._requests = req_parent
-        self._events = evt_parent
-        self._events.settimeout(start_timeout_s)
-        try:
-            kind, value = pickle.loads(self._events.recv(65536))
-        except (OSError, EOFError, pickle.UnpicklingError) as err:
-            self.close()
-            raise EndpointError(f'the control loop process did not start: {err}') from err
-        if kind == 'error':
-            self.close()
-            raise EndpointError(value)
-        self._address = tuple(value)
-        self._events.settimeout(0.2)
-        self._running = True
-        self._lock = threading.Lock()
-        self._thread = threading.Thread(target=self._pump, name='lwr4_dispatch', daemon=True)
-        self._thread.start()
-
-    @property
-    def address(self) -> tuple[str, int]:
-        """Return the FRI socket's (address, port) in the loop process."""
-        return self._address
-
-    @property
-    def pid(self) -> int:
-        """Return the process id of the loop process."""
-        return self._process.pid
-
-    def post(self, request: Request) -> None:
-        """Send a request to the loop process."""
-        data = pickle.dumps(request, pickle.HIGHEST_PROTOCOL)
-        with self._lock:
-            try:
-                self._requests.sendall(len(data).to_bytes(4, 'little') + data)
-            except OSError as err:
-                raise MotionError(f'the control loop process is gone: {err}') from err
-
-    def _pump(self) -> None:
-        while self._running:
-            try:
-                data = self._events.recv(65536)
-            except socket.timeout:
-                if self._process.poll() is not None:
-                    break
-                continue
-            except OSError:
-                break
-            self.dispatch.apply(pickle.loads(data))
-        for handle in list(self.dispatch.handles.values()):
-            handle._update(GoalStatus.FAILED, 'the control loop process ended')
-
-    def close(self) -> None:
-        """End the loop process and the dispatcher; never raises."""
-        self._running = False
-        try:
-            self._requests.close()
-        except OSError:
-            pass
-        try:
-            self._process.wait(3.0)
-        except subprocess.TimeoutExpired:
-            self._process.terminate()
-            self._process.wait(2.0)
-        thread = getattr(self, '_thread', None)
-        if thread is not None:
-            thread.join(2.0)
-        self._events.close()
 
 
 class LoopClient:
     """
     Thread-safe motion API over a control loop.
 
-    :param transport: a :class:`ThreadTransport` or :class:`ProcessTransport`
+    :param transport: a started :class:`~lwr4_fri_bridge.loop.transport.ThreadTransport` or
+        :class:`~lwr4_fri_bridge.loop.transport.ProcessTransport`
     :param config: the loop's configuration (limits and tools are needed for planning)
     """
 
-    def __init__(self, transport: ThreadTransport | ProcessTransport,
-                 config: LoopConfig) -> None:
+    def __init__(self, transport: Transport, config: LoopConfig) -> None:
         """Wrap a started transport."""
         self._transport = transport
         self.config = config
@@ -308,7 +77,7 @@ class LoopClient:
     @property
     def pid(self) -> int:
         """Return the process id the loop runs in (this one for a thread loop)."""
-        return getattr(self._transport, 'pid', os.getpid())
+        return self._transport.pid
 
     def latest(self) -> Snapshot | None:
         """Return the newest snapshot (None before the first measurement)."""
@@ -373,10 +142,7 @@ class LoopClient:
         :param speed: TCP speed cap, m/s (None: the limits)
         :raises MotionError: the arm is moving, or the step cannot be done (reason given)
         """
-        snap = self._snapshot()
-        if snap.motion is not MotionKind.IDLE:
-            raise MotionError(f'a Cartesian step needs the arm at rest; it is executing a '
-                              f'{snap.motion.name.lower()} motion (stop it or wait)')
+        snap = self._at_rest('a Cartesian step')
         motion = cartesian_step(self._limits, snap.dt, Setpoint.at_rest(self._seed()),
                                 translation_m, rotation_rad, frame=frame,
                                 tool=self._tool_matrix(tool), speed=speed,
@@ -408,8 +174,7 @@ class LoopClient:
         for k in range(PATH_SAMPLES):
             w = k / (PATH_SAMPLES - 1)
             qk = [a + w * (b - a) for a, b in zip(seed, q)]
-            frame = kinematics.forward_kinematics(qk, tool_matrix)
-            path.append(tuple(float(v) for v in frame[:3].reshape(-1)))
+            path.append(rows_from_matrix(kinematics.forward_kinematics(qk, tool_matrix)))
         return handle, path
 
     def move_linear(self, pose: object, *, tool: str | None = None, with_path: bool = False
@@ -428,16 +193,13 @@ class LoopClient:
             where and why)
         :raises KinematicsError: a point of the path is unreachable or out of the joint range
         """
-        snap = self._snapshot()
-        if snap.motion is not MotionKind.IDLE:
-            raise MotionError(f'LIN needs the arm at rest; it is executing a '
-                              f'{snap.motion.name.lower()} motion (stop it or wait)')
+        snap = self._at_rest('LIN')
         motion = plan_linear(self._limits, snap.dt, Setpoint.at_rest(self._seed()), pose,
                              tool=self._tool_matrix(tool), override=self._override)
         handle = self._post(RequestKind.MOVE_LINEAR, motion)
         if not with_path:
             return handle
-        path = [tuple(float(v) for v in motion.pose_at(k / (PATH_SAMPLES - 1))[:3].reshape(-1))
+        path = [rows_from_matrix(motion.pose_at(k / (PATH_SAMPLES - 1)))
                 for k in range(PATH_SAMPLES)]
         return handle, path
 
@@ -451,10 +213,7 @@ class LoopClient:
         :raises MotionError: refused (the reason names segment, joint and time needed)
         :raises JointLimitError: a waypoint outside the joint range
         """
-        snap = self._snapshot()
-        if snap.motion is not MotionKind.IDLE:
-            raise MotionError(f'a trajectory needs the arm at rest; it is executing a '
-                              f'{snap.motion.name.lower()} motion (stop it or wait)')
+        self._at_rest('a trajectory')
         plan = plan_trajectory(self._seed(), points, self._limits, override=self._override,
                                velocities=velocities)
         return self._post(RequestKind.MOVE_TRAJECTORY, plan)
@@ -533,7 +292,7 @@ class LoopClient:
 
     # -- helpers ---------------------------------------------------------------------------
     def _post(self, kind: RequestKind, payload: object) -> MotionHandle:
-        handle = MotionHandle(next(self._ids), self)
+        handle = MotionHandle(next(self._ids), self.stop)
         self._transport.dispatch.handles[handle.goal_id] = handle
         try:
             self._transport.post(Request(kind, handle.goal_id, payload))
@@ -548,20 +307,27 @@ class LoopClient:
             raise MotionError('no measurement from the KRC yet: the arm position is unknown')
         return snap
 
+    def _at_rest(self, what: str) -> Snapshot:
+        """Return the latest snapshot; raise MotionError unless the loop runs no motion."""
+        snap = self._snapshot()
+        if snap.motion is not MotionKind.IDLE:
+            raise MotionError(f'{what} needs the arm at rest; it is executing a '
+                              f'{snap.motion.name.lower()} motion (stop it or wait)')
+        return snap
+
     def _seed(self) -> tuple[float, ...]:
         snap = self._snapshot()
         if snap.state is LoopState.COMMAND:
             return snap.q_cmd
         return snap.q_krc_cmd
 
-    def _tool_matrix(self, tool: str | None):
+    def _tool_matrix(self, tool: str | None) -> list[list[float]] | None:
+        """Return the flange -> TCP transform (4x4) of ``tool`` (default: the active one)."""
         name = self._tool if tool is None else tool
         if name not in self.config.tools:
             raise ValueError(f'unknown tool {name!r}; known tools: {sorted(self.config.tools)}')
         rows = self.config.tools[name]
-        if rows is None:
-            return None
-        return (rows[0:4], rows[4:8], rows[8:12], (0.0, 0.0, 0.0, 1.0))
+        return None if rows is None else rows_matrix(rows)
 
     def _check_joints(self, q: object) -> tuple[float, ...]:
         goal = _finite_vector(q, N_JOINTS, 'joint goal')

@@ -32,6 +32,7 @@ from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointM
                                     LinearMotion, Motion, MotionLimits, Setpoint)
 from lwr4_fri_bridge.motion.common import check_planned_start
 from lwr4_fri_bridge.motion.trajectory import TrajectoryPlan
+from lwr4_fri_bridge.motion.transforms import rows_matrix
 from lwr4_fri_bridge.robot_types import N_JOINTS
 
 Joints = tuple[float, ...]
@@ -326,7 +327,8 @@ class MotionExecutor:
                              start: Setpoint) -> Motion:
         twist, frame = payload
         motion = CartesianJog(self._limits, self._dt, start, frame=frame,
-                              tool=self._tool_matrix(), override=self.override,
+                              tool=None if self.tool is None else rows_matrix(self.tool),
+                              override=self.override,
                               timeout_s=self.config.jog_timeout_s)
         motion.command(twist)
         return motion
@@ -345,12 +347,6 @@ class MotionExecutor:
         executor = plan.executor(self._dt, self._limits)
         executor.start(start)
         return executor
-
-    def _tool_matrix(self) -> list[list[float]] | None:
-        rows = self.tool
-        if rows is None:
-            return None
-        return [list(rows[0:4]), list(rows[4:8]), list(rows[8:12]), [0.0, 0.0, 0.0, 1.0]]
 
 
 # -- re-targeting a running motion (False: the request does not continue it) ---------------

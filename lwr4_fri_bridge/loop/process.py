@@ -3,7 +3,7 @@
 """
 The control loop in a process of its own (``python -m lwr4_fri_bridge.loop.process``).
 
-Started by :class:`~lwr4_fri_bridge.loop.client.ProcessTransport` with two inherited Unix
+Started by :class:`~lwr4_fri_bridge.loop.transport.ProcessTransport` with two inherited Unix
 sockets (their file descriptors are the arguments) and the pickled :class:`LoopConfig` on
 standard input. The first event it sends is ``('ready', address)`` or ``('error', text)``.
 Snapshots that do not fit the socket buffer are dropped (latest-value semantics); goal

@@ -20,8 +20,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.kinematics.tools import FLANGE, tool_config_from_params, ToolConfig
-from lwr4_fri_bridge.loop.client import LoopClient, MotionHandle
+from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
+from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
 from lwr4_fri_bridge.motion import MotionLimits
 from lwr4_fri_bridge.robot_types import FriQuality, FriState

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import enum
 import math
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -48,6 +49,30 @@ class FriControl(enum.IntEnum):
     POSITION = 1
     CART_IMP = 2
     JNT_IMP = 3
+
+
+WireEnum = TypeVar('WireEnum', bound=enum.IntEnum)
+
+
+def wire_enum(kind: type[WireEnum], value: int) -> WireEnum | int:
+    """
+    Return the member of ``kind`` that a number off the wire stands for.
+
+    :return: the member, or ``value`` itself if ``kind`` has none with that value (a KRC
+        or a corrupt datagram may send a number the protocol does not define)
+    """
+    try:
+        return kind(value)
+    except ValueError:
+        return value
+
+
+def enum_name(kind: type[enum.Enum], value: int) -> str:
+    """Return the name of ``kind``'s member with ``value``, or the number if it has none."""
+    try:
+        return kind(value).name
+    except ValueError:
+        return str(value)
 
 
 @dataclass(frozen=True)

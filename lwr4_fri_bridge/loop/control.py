@@ -45,7 +45,7 @@ from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.executor import MotionExecutor
 from lwr4_fri_bridge.loop.goals import GoalBook
 from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Request, RequestKind, Snapshot
-from lwr4_fri_bridge.robot_types import FriQuality, N_JOINTS
+from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState, N_JOINTS, wire_enum
 
 Outlet = Callable[[object], None]
 
@@ -268,7 +268,8 @@ class ControlLoop:
                 self._goals.fail_pending(
                     f'the KRC did not grant command mode within '
                     f'{self.config.command_mode_timeout_s:g} s (quality '
-                    f'{_quality_name(msr.quality)}, KRL phase {_phase_name(phase)})')
+                    f'{enum_name(FriQuality, msr.quality)}, KRL phase '
+                    f'{enum_name(handshake.KrlPhase, phase)})')
         self._executor.leave()
         return mirror_joint_position(msr)
 
@@ -406,27 +407,45 @@ class ControlLoop:
         stats = self._endpoint.stats
         self._cycle += 1
         self._outlet(Snapshot(
-            self._cycle, time.time_ns(), self._state, msr.state, msr.quality, msr.control,
-            msr.power, msr.error, msr.warning, msr.krl_int[handshake.PHASE_INDEX - 1],
-            msr.krl_int[handshake.REASON_INDEX - 1], dt, q, tuple(self._qd), msr.msr_jnt_trq,
-            msr.est_ext_jnt_trq, msr.est_ext_tcp_ft, self._q_sent,
-            mirror_joint_position(msr), msr.msr_cart_pos, tcp, executor.tool_name,
-            msr.answer_rate, msr.latency, msr.jitter, msr.miss_rate, msr.miss_counter,
-            self._rx_period_s, (sent_ns - rx_ns) * 1e-9, stats.lost, stats.duplicates,
-            stats.stale, stats.rejected_total, stats.foreign, self._timeouts,
-            executor.guard_trips, executor.guard_rule, executor.kind, self._goals.active,
-            executor.override, self._fault))
-
-
-def _quality_name(value: int) -> str:
-    try:
-        return FriQuality(value).name
-    except ValueError:
-        return str(value)
-
-
-def _phase_name(value: int) -> str:
-    try:
-        return handshake.KrlPhase(value).name
-    except ValueError:
-        return str(value)
+            cycle=self._cycle,
+            # The endpoint's receive time, moved from the perf_counter to the wall clock.
+            stamp_ns=time.time_ns() - (time.perf_counter_ns() - rx_ns),
+            state=self._state,
+            fri_state=wire_enum(FriState, msr.state),
+            quality=wire_enum(FriQuality, msr.quality),
+            control=msr.control,
+            power=msr.power,
+            drive_error=msr.error,
+            drive_warning=msr.warning,
+            krl_phase=msr.krl_int[handshake.PHASE_INDEX - 1],
+            krl_reason=msr.krl_int[handshake.REASON_INDEX - 1],
+            dt=dt,
+            q_msr=q,
+            qd_est=tuple(self._qd),
+            tau_msr=msr.msr_jnt_trq,
+            tau_ext=msr.est_ext_jnt_trq,
+            ft_ext=msr.est_ext_tcp_ft,
+            q_cmd=self._q_sent,
+            q_krc_cmd=mirror_joint_position(msr),
+            krc_tcp=msr.msr_cart_pos,
+            tcp=tcp,
+            tool=executor.tool_name,
+            answer_rate=msr.answer_rate,
+            latency=msr.latency,
+            jitter=msr.jitter,
+            miss_rate=msr.miss_rate,
+            miss_counter=msr.miss_counter,
+            rx_period_s=self._rx_period_s,
+            answer_time_s=(sent_ns - rx_ns) * 1e-9,
+            lost=stats.lost,
+            duplicates=stats.duplicates,
+            stale=stats.stale,
+            rejected=stats.rejected_total,
+            foreign=stats.foreign,
+            timeouts=self._timeouts,
+            guard_trips=executor.guard_trips,
+            guard_rule=executor.guard_rule,
+            motion=executor.kind,
+            goal_id=self._goals.active,
+            override=executor.override,
+            fault=self._fault))

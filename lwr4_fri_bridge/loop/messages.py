@@ -14,6 +14,8 @@ from __future__ import annotations
 import enum
 from typing import NamedTuple
 
+from lwr4_fri_bridge.robot_types import FriQuality, FriState
+
 
 class LoopState(enum.IntEnum):
     """What the control loop is doing with the FRI link."""
@@ -102,18 +104,20 @@ class GoalUpdate(NamedTuple):
 
 class Snapshot(NamedTuple):
     """
-    The loop's view of the arm after one cycle (immutable).
+    The loop's view of the arm after one cycle (immutable; built by keyword).
 
-    ``stamp_ns`` is the wall-clock time (``time.time_ns()``) when the measurement was
-    received, for ROS headers; ``q_cmd`` is exactly what was sent in answer to it and
-    ``q_krc_cmd`` the KRC's own ``cmdJntPos + cmdJntPosFriOffset``.
+    ``stamp_ns`` is the wall-clock time (``time.time_ns()`` scale) at which the endpoint
+    received the measurement, for ROS headers; ``q_cmd`` is exactly what was sent in answer
+    to it and ``q_krc_cmd`` the KRC's own ``cmdJntPos + cmdJntPosFriOffset``. ``fri_state``
+    and ``quality`` are enum members (a plain number only if the KRC sent a value FRI 1.0
+    does not define; :func:`~lwr4_fri_bridge.robot_types.enum_name` names either).
     """
 
     cycle: int
     stamp_ns: int
     state: LoopState
-    fri_state: int
-    quality: int
+    fri_state: FriState | int
+    quality: FriQuality | int
     control: int
     power: int
     drive_error: int

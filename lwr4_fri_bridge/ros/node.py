@@ -25,7 +25,7 @@ from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
 from lwr4_fri_bridge.motion import MotionLimits
-from lwr4_fri_bridge.robot_types import FriQuality, FriState
+from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState
 from lwr4_fri_bridge.ros.conversions import (fill_pose, fill_wrench, joint_vector_from_msg,
                                              matrix_from_pose, new_joint_state, ns_from_time,
                                              pose_stamped, time_from_ns)
@@ -461,7 +461,7 @@ def _rows(matrix) -> tuple[float, ...] | None:
 
 
 def _link_level(snap: Snapshot) -> tuple[bytes, str]:
-    quality = FriQuality(snap.quality).name if snap.quality in range(4) else str(snap.quality)
+    quality = enum_name(FriQuality, snap.quality)
     state = snap.state.name.lower()
     if snap.state is LoopState.WAITING or snap.drive_error:
         return DiagnosticStatus.ERROR, f'{state}, quality {quality}, drive error ' \
@@ -473,7 +473,7 @@ def _link_level(snap: Snapshot) -> tuple[bytes, str]:
 
 
 def _diag_values(snap: Snapshot) -> list[tuple[str, object]]:
-    fri_state = FriState(snap.fri_state).name if snap.fri_state in range(3) else snap.fri_state
+    fri_state = enum_name(FriState, snap.fri_state)
     return [
         ('loop state', snap.state.name), ('FRI state', fri_state),
         ('quality', snap.quality), ('KRL phase', snap.krl_phase),

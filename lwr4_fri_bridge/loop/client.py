@@ -112,8 +112,7 @@ class LoopClient:
         :raises ValueError: wrong length or non-finite values
         :raises JointLimitError: a value outside the joint limits (with the margin)
         """
-        goal = self._check_joints(q)
-        return self._post(RequestKind.MOVE_JOINTS, (goal, None))
+        return self._move_to(_finite_vector(q, N_JOINTS, 'joint goal'), None)
 
     def step_joints(self, increment: object, *, speed: float | None = None) -> MotionHandle:
         """
@@ -127,8 +126,7 @@ class LoopClient:
         inc = _finite_vector(increment, N_JOINTS, 'joint increment')
         if speed is not None and not (math.isfinite(speed) and speed > 0.0):
             raise ValueError(f'step speed must be a positive number of rad/s, got {speed!r}')
-        goal = self._check_joints([a + b for a, b in zip(self._seed(), inc)])
-        return self._post(RequestKind.MOVE_JOINTS, (goal, speed))
+        return self._move_to(tuple(a + b for a, b in zip(self._seed(), inc)), speed)
 
     def step_cartesian(self, translation_m: object = (0.0, 0.0, 0.0),
                        rotation_rad: object = (0.0, 0.0, 0.0), *, frame: str = 'base',
@@ -167,7 +165,7 @@ class LoopClient:
         tool_matrix = self._tool_matrix(tool)
         q = tuple(float(v) for v in kinematics.inverse_kinematics(
             pose, seed, tool=tool_matrix, elbow_angle=elbow_angle))
-        handle = self.move_joints(q)
+        handle = self._move_to(q, None)
         if not with_path:
             return handle
         path = []
@@ -220,7 +218,9 @@ class LoopClient:
 
     def stream_joints(self, q: object) -> None:
         """Set a streamed joint target (e.g. 30-200 Hz), followed smoothly at the FRI rate."""
-        self._transport.post(Request(RequestKind.STREAM_JOINTS, 0, self._check_joints(q)))
+        goal = _finite_vector(q, N_JOINTS, 'joint goal')
+        self._check_range(goal)
+        self._transport.post(Request(RequestKind.STREAM_JOINTS, 0, goal))
 
     def jog_joints(self, velocities: object) -> None:
         """Jog with joint velocities (rad/s); repeat within the dead-man time to keep going."""
@@ -329,13 +329,22 @@ class LoopClient:
         rows = self.config.tools[name]
         return None if rows is None else rows_matrix(rows)
 
-    def _check_joints(self, q: object) -> tuple[float, ...]:
-        goal = _finite_vector(q, N_JOINTS, 'joint goal')
+    def _check_range(self, goal: tuple[float, ...]) -> None:
+        """Raise JointLimitError unless ``goal`` (finite floats) is within the motion range."""
         check_within(goal, self._limits.lower, self._limits.upper, 'joint goal')
-        return goal
+
+    def _move_to(self, goal: tuple[float, ...], speed: float | None) -> MotionHandle:
+        """Post a joint goal of finite floats (rad), within the range, at ``speed`` (rad/s)."""
+        self._check_range(goal)
+        return self._post(RequestKind.MOVE_JOINTS, (goal, speed))
 
 
 def _finite_vector(values: object, n: int, what: str) -> tuple[float, ...]:
+    """
+    Return ``n`` finite floats: the one check of a vector entering the loop API.
+
+    :raises ValueError: not ``n`` numbers, or one of them NaN or infinite
+    """
     try:
         out = tuple(float(v) for v in values)  # type: ignore[union-attr]
     except (TypeError, ValueError) as err:

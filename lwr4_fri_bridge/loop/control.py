@@ -54,6 +54,8 @@ _MAX_CATCH_UP_STEPS = 5
 GC_YOUNG_EVERY = 50
 #: With ``manage_gc``: a full collection outside command mode every this many cycles.
 GC_FULL_EVERY = 5000
+#: Requests sent as a stream (goal 0): a newer one replaces one waiting for command mode.
+_STREAMED = (RequestKind.JOG_JOINTS, RequestKind.JOG_CARTESIAN, RequestKind.STREAM_JOINTS)
 
 
 def _reason_text(msr: MeasurementPacket) -> str:
@@ -362,9 +364,8 @@ class ControlLoop:
             elif kind is RequestKind.STOP:
                 goals.fail_pending('stopped')
                 goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
-            elif kind in (RequestKind.JOG_JOINTS, RequestKind.JOG_CARTESIAN,
-                          RequestKind.STREAM_JOINTS) and goals.pending is not None \
-                    and goals.pending.kind is kind:
+            elif (kind in _STREAMED and goals.pending is not None
+                  and goals.pending.kind is kind):
                 goals.pending = request  # the newest target replaces the waiting one
             else:
                 goals.queue(request)

@@ -294,6 +294,21 @@ def test_trajectory_follows_its_waypoints(rig):
     assert_within_limits(rec)
 
 
+def test_a_goal_waiting_for_a_stop_is_cancelled_by_a_stop(rig):
+    """A joint goal behind a running trajectory (which must stop first) is ended by STOP."""
+    c = rig.client
+    q0 = c.latest().q_krc_cmd
+    a = tuple(v + (0.3 if i == 0 else 0.0) for i, v in enumerate(q0))
+    trajectory = c.move_trajectory([(a, 2.0), (q0, 4.0)])
+    c.wait_for(lambda s: s.motion is MotionKind.TRAJECTORY, 10.0)
+    waiting = c.move_joints(a)
+    assert c.stop().wait(10) is GoalStatus.SUCCEEDED
+    assert trajectory.wait(1.0) is GoalStatus.CANCELLED
+    assert waiting.wait(1.0) is GoalStatus.CANCELLED, waiting
+    assert waiting.reason == 'stopped'
+    assert_within_limits(rig.finish())
+
+
 def test_fallback_to_monitor_fails_the_motion_and_the_next_session_works(tmp_path):
     """--monitor-at ends command mode mid-move: the goal fails with the reason, then recovers."""
     rig = Rig(tmp_path, ('--monitor-at', '1.5'))

@@ -162,6 +162,7 @@ class ControlLoop:
                 gc.enable()
             self._goals.flush()
             self._state = LoopState.STOPPED
+            self._executor.abort('the control loop stopped')
             self._goals.fail_all('the control loop stopped')
 
     # -- one cycle ----------------------------------------------------------------------
@@ -307,7 +308,7 @@ class ControlLoop:
         self._state = LoopState.FAULTED
         self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
         self._want_command = False
-        self._executor.abort()
+        self._executor.abort(reason)
         self._goals.fail_all(reason)
         return mirror_joint_position(msr)
 
@@ -316,12 +317,12 @@ class ControlLoop:
         self._armed = None
         self._endpoint.disarm()
         self._goals.flush()
+        reason = f'no measurement from the KRC for {self.config.link_timeout_s * 1e3:.0f} ms'
         if self._state in (LoopState.COMMAND, LoopState.REQUESTING):
-            self._goals.fail_all(f'no measurement from the KRC for '
-                                 f'{self.config.link_timeout_s * 1e3:.0f} ms')
+            self._goals.fail_all(reason)
         if self._state is not LoopState.WAITING:
             self._state = LoopState.WAITING
-            self._executor.abort()
+            self._executor.abort(reason)
             self._want_command = False
             self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
 
@@ -330,7 +331,7 @@ class ControlLoop:
         self._fault = f'internal error in the control loop: {type(err).__name__}: {err}'
         self._armed = None
         self._endpoint.disarm()
-        self._executor.abort(keep_setpoint=True)
+        self._executor.abort(self._fault, keep_setpoint=True)
         self._goals.fail_all(self._fault)
         hold = self._q_sent if self._state is LoopState.COMMAND else mirror_joint_position(msr)
         try:

@@ -84,7 +84,7 @@ class MotionExecutor:
         self.setpoint = Setpoint.at_rest(q0)
         self._guard.reset(q0)
         self._drop_motion()
-        self._deferred = None
+        self._end_deferred(GoalStatus.FAILED, 'a new command-mode session began')
         if self._pending_limits is not None:
             self._apply_limits(q0)
 
@@ -92,14 +92,18 @@ class MotionExecutor:
         """Command mode is over (the session mirrors the KRC): forget the setpoint."""
         self.setpoint = None
 
-    def abort(self, *, keep_setpoint: bool = False) -> None:
+    def abort(self, reason: str, *, keep_setpoint: bool = False) -> None:
         """
         Drop the running motion without a stop: the session ended under it.
+
+        The active goal is the session's to fail (with the pending one); a request waiting
+        here for the running motion's stop fails with ``reason``.
 
         :param keep_setpoint: stay at the setpoint (command mode goes on after an error in
             the loop); otherwise the setpoint goes as well
         """
         self._drop_motion()
+        self._end_deferred(GoalStatus.FAILED, reason)
         if not keep_setpoint:
             self.setpoint = None
 
@@ -246,7 +250,7 @@ class MotionExecutor:
         self._goals.activate(goal_id, kind.name.lower())
 
     def _stop(self, goal_id: int) -> None:
-        self._deferred = None
+        self._end_deferred(GoalStatus.CANCELLED, 'stopped')
         motion = self._motion
         if motion is None or motion.done:
             self._goals.report(goal_id, GoalStatus.SUCCEEDED, 'not moving')
@@ -260,10 +264,14 @@ class MotionExecutor:
         motion.stop()
         self._goals.end(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
         self.kind = MotionKind.STOPPING
-        if self._deferred is not None:
-            self._goals.report(self._deferred.goal_id, GoalStatus.CANCELLED,
-                               f'superseded by goal {request.goal_id}')
+        self._end_deferred(GoalStatus.CANCELLED, f'superseded by goal {request.goal_id}')
         self._deferred = request
+
+    def _end_deferred(self, status: GoalStatus, reason: str) -> None:
+        """End the goal of the request waiting for a stop (if any) with ``status``."""
+        deferred, self._deferred = self._deferred, None
+        if deferred is not None:
+            self._goals.report(deferred.goal_id, status, reason)
 
     def _hold_step(self) -> Sequence[float]:
         """Let the guard brake on its own; once it is at rest, hold there."""
@@ -275,8 +283,9 @@ class MotionExecutor:
 
     def _on_guard_hold(self, message: str) -> None:
         self._drop_motion()
-        self._deferred = None
-        self._goals.end(GoalStatus.FAILED, f'the command guard stopped the arm: {message}')
+        reason = f'the command guard stopped the arm: {message}'
+        self._end_deferred(GoalStatus.FAILED, reason)
+        self._goals.end(GoalStatus.FAILED, reason)
 
     def _finish(self, motion: Motion) -> bool:
         """End the goal of a motion that is done; return True if the session should leave."""

@@ -54,6 +54,9 @@ _MAX_CATCH_UP_STEPS = 5
 GC_YOUNG_EVERY = 50
 #: With ``manage_gc``: a full collection outside command mode every this many cycles.
 GC_FULL_EVERY = 5000
+#: A wall-clock reading between two perf_counter readings at most this far apart (ns)
+#: updates the offset between the clocks; a wider pair was split by a preemption.
+_CLOCK_PAIR_NS = 20_000
 #: Requests sent as a stream (goal 0): a newer one replaces one waiting for command mode.
 _STREAMED = (RequestKind.JOG_JOINTS, RequestKind.JOG_CARTESIAN, RequestKind.STREAM_JOINTS)
 
@@ -109,6 +112,9 @@ class ControlLoop:
         self._lost_seen = 0
         self._velocity_alpha = 0.0
         self._armed: tuple[float, ...] | None = None
+        # time.time_ns() - time.perf_counter_ns(): puts the endpoint's receive time on the
+        # wall clock for the snapshot's stamp.
+        self._wall_offset_ns = time.time_ns() - time.perf_counter_ns()
 
     # -- public, thread-safe -----------------------------------------------------------
     @property
@@ -388,6 +394,15 @@ class ControlLoop:
                            'command mode requested' if wanted else 'monitor mode requested')
 
     # -- after the answer ------------------------------------------------------------------
+    def _wall_offset(self) -> int:
+        """Return time.time_ns() - time.perf_counter_ns(), from a reading no preemption split."""
+        before = time.perf_counter_ns()
+        wall = time.time_ns()
+        after = time.perf_counter_ns()
+        if after - before < _CLOCK_PAIR_NS:
+            self._wall_offset_ns = wall - ((before + after) >> 1)
+        return self._wall_offset_ns
+
     def _publish(self, msr: MeasurementPacket, rx_ns: int, sent_ns: int) -> None:
         """Velocity estimate, FK of the measured joints and the snapshot (after sending)."""
         q = msr.msr_jnt_pos
@@ -410,8 +425,7 @@ class ControlLoop:
         self._cycle += 1
         self._outlet(Snapshot(
             cycle=self._cycle,
-            # The endpoint's receive time, moved from the perf_counter to the wall clock.
-            stamp_ns=time.time_ns() - (time.perf_counter_ns() - rx_ns),
+            stamp_ns=rx_ns + self._wall_offset(),
             state=self._state,
             fri_state=wire_enum(FriState, msr.state),
             quality=wire_enum(FriQuality, msr.quality),

@@ -6,4 +6,10 @@ The control loop: the FRI session that answers every measurement, and its API.
 The loop runs in a thread or in a process of its own and is driven through
 ``client.LoopClient`` with goal handles. May import the ground floor, ``fri``,
 ``kinematics`` and ``motion``; never rclpy.
+
+``messages`` (what crosses the loop's boundary), ``config`` (``LoopConfig``), ``control``
+(``ControlLoop``, the session's state machine), ``executor`` (``MotionExecutor``, the
+motions in command mode), ``goals`` (``GoalBook``), ``handles`` (``MotionHandle``),
+``transport`` (thread and process transports), ``client`` (``LoopClient``), ``process``
+(the loop process's entry point).
 """

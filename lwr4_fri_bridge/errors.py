@@ -15,6 +15,7 @@ The tree::
      +-- MotionError            a motion cannot be planned or was aborted (``reason``)
      +-- LimitViolation         a command broke a limit the guard enforces
      +-- ConfigError            a configuration value is invalid
+     +-- StateRingError         a shared-memory state ring cannot be created or attached
 
 Bad arguments (wrong length, NaN) raise ``ValueError``.
 """
@@ -76,3 +77,7 @@ class LimitViolation(BridgeError):
 
 class ConfigError(BridgeError):
     """A configuration value is invalid."""
+
+
+class StateRingError(BridgeError):
+    """A shared-memory state ring cannot be created, attached or written."""

@@ -11,5 +11,6 @@ The loop runs in a thread or in a process of its own and is driven through
 (``ControlLoop``, the session's state machine), ``executor`` (``MotionExecutor``, the
 motions in command mode), ``goals`` (``GoalBook``), ``handles`` (``MotionHandle``),
 ``transport`` (thread and process transports), ``client`` (``LoopClient``), ``process``
-(the loop process's entry point).
+(the loop process's entry point), ``ring`` and ``ring_record`` (the shared-memory state ring
+the loop writes every cycle into and other processes read).
 """

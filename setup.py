@@ -52,6 +52,7 @@ setup(
             'lwr4_bridge = lwr4_fri_bridge.ros.node:main',
             'lwr4_move = lwr4_fri_bridge.ros.move_cli:main',
             'lwr4_demo = lwr4_fri_bridge.ros.demo:main',
+            'lwr4_record = lwr4_fri_bridge.ros.recorder:main',
             'lwr4_fri_sim = lwr4_fri_bridge.sim.simulator:main',
             'lwr4_fri_remote_demo = lwr4_fri_bridge.fri.remote_demo:main',
         ],

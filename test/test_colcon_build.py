@@ -22,7 +22,7 @@ def test_colcon_build_installs_executables_and_data(tmp_path):
         cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     install = tmp_path / 'install' / 'lwr4_fri_bridge'
-    for exe in ('lwr4_bridge', 'lwr4_move', 'lwr4_demo', 'lwr4_fri_sim'):
+    for exe in ('lwr4_bridge', 'lwr4_move', 'lwr4_demo', 'lwr4_record', 'lwr4_fri_sim'):
         assert (install / 'lib' / 'lwr4_fri_bridge' / exe).is_file(), exe
     share = install / 'share'
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'lwr4_fri_bridge').is_file()

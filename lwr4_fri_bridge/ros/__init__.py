@@ -1,7 +1,10 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The ROS 2 side: the ``lwr4_fri_bridge`` node, message conversions, ``lwr4_move`` and the demo.
+The ROS 2 side: the ``lwr4_fri_bridge`` node, message conversions, ``lwr4_move``, the demo.
+
+``lwr4_record`` (``recorder``) writes bags of every cycle from the loop's state ring, with
+the CDR templates of the per-cycle topics (``cdr``, ``cycle_topics``).
 
 The only folder that may import rclpy and message packages; everything it drives comes from
 ``loop`` and below.

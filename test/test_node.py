@@ -406,6 +406,24 @@ def test_stop_and_command_mode_services(bridge):
     assert bridge.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
 
 
+def _lwr4_move(bridge: Bridge, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'lwr4_fri_bridge.ros.move_cli',
+                           '--bridge', bridge.bridge, *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_lwr4_move_waits_for_its_goal_and_says_why_not(bridge):
+    """lwr4_move reaches a joint goal (exit 0); an unreachable pose is refused, with why."""
+    assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
+    goal = _joint_goal(bridge, {0: 4.0, 5: -3.0})
+    result = _lwr4_move(bridge, 'joints', '--rad', *(repr(float(v)) for v in goal))
+    assert result.returncode == 0 and 'done' in result.stdout, result
+    np.testing.assert_allclose(bridge.joints(), goal, atol=1e-6)
+    result = _lwr4_move(bridge, 'pose', '1500', '0', '300', '0', '0', '0')
+    assert result.returncode == 1, result
+    assert 'refused' in result.stderr and 'reach' in result.stderr, result.stderr
+
+
 def test_diagnostics_report_the_link(bridge):
     """/diagnostics (1 Hz) carries the FRI state, quality and the KRC's statistics."""
     bridge.diagnostics.clear()

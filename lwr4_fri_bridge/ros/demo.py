@@ -22,6 +22,7 @@ import time
 
 from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose
+from lwr4_fri_bridge.ros.goal_status import GoalState
 from lwr4_fri_bridge.ros.move_cli import format_kuka, MoveClient, pose_msg
 from nav_msgs.srv import GetPlan
 import rclpy
@@ -112,13 +113,12 @@ def run(timeout_s: float, cycle_ms: int) -> int:
                 request = GetPlan.Request()
                 request.goal = pose_msg(list(target), stamp)
                 result = client.call(GetPlan, service, request, timeout_s)
-                status = client.wait_goal(stamp, 120.0)
-                reason = status.get('last_reason', '')
-                if result.plan.poses and status.get('last_outcome') == 'SUCCEEDED':
+                goal = client.wait_goal(stamp, 120.0)
+                reason = goal.reason
+                if result.plan.poses and goal.state is GoalState.SUCCEEDED:
                     break
                 if 'fell back' not in reason or attempt == MAX_ATTEMPTS:
-                    print(f'error: {kind} {status.get("last_outcome", "").lower()}: {reason}',
-                          file=sys.stderr)
+                    print(f'error: {kind} {goal.state.name.lower()}: {reason}', file=sys.stderr)
                     return 1
                 # What a user sees when the link hiccups: the goal fails with the KRC's
                 # reason and the next goal starts a new command-mode session by itself.

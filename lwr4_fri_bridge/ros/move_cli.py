@@ -25,6 +25,7 @@ from geometry_msgs.msg import PoseStamped
 from lwr4_fri_bridge.kinematics.pose import (kuka_from_matrix, matrix_from_kuka,
                                              quaternion_from_matrix)
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose, time_from_ns
+from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalState
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
@@ -34,8 +35,6 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-
-DONE = ('SUCCEEDED', 'FAILED', 'CANCELLED', 'REFUSED')
 
 
 class MoveClient(Node):
@@ -111,15 +110,15 @@ class MoveClient(Node):
         if not result.successful:
             raise RuntimeError(f'the bridge refused {name} = {value!r}: {result.reason}')
 
-    def wait_goal(self, stamp_ns: int, timeout_s: float) -> dict[str, str]:
-        """Wait until motion_status reports the goal with ``stamp_ns`` as done."""
-        def finished() -> bool:
-            return (self.status.get('last_goal_stamp_ns') == str(stamp_ns)
-                    and self.status.get('last_outcome') in DONE)
-        if not self.spin_until(finished, timeout_s):
+    def wait_goal(self, stamp_ns: int, timeout_s: float) -> GoalReport:
+        """Wait until motion_status reports the goal with ``stamp_ns`` as ended; return it."""
+        def ended() -> GoalReport | None:
+            last = GoalReport.from_last_values(self.status)
+            return last if last and last.stamp_ns == stamp_ns and last.state.done else None
+        if not self.spin_until(ended, timeout_s):
             raise RuntimeError(f'the motion did not end within {timeout_s:g} s '
                                f'({self.status.get("message", "no status")})')
-        return self.status
+        return ended()
 
 
 def pose_msg(values_mm_deg: list[float], stamp_ns: int) -> PoseStamped:
@@ -139,9 +138,7 @@ def format_kuka(values: tuple[float, ...]) -> str:
             .format(*values))
 
 
-def _report(client: MoveClient, status: dict[str, str]) -> int:
-    outcome = status.get('last_outcome')
-    reason = status.get('last_reason', '')
+def _report(client: MoveClient, goal: GoalReport) -> int:
     tcp = client.tcp_pose()
     if tcp is not None:
         print('reached   ' + format_kuka(kuka_from_matrix(matrix_from_pose(tcp.pose))))
@@ -149,11 +146,11 @@ def _report(client: MoveClient, status: dict[str, str]) -> int:
     if joints is not None:
         print('joints    ' + '  '.join(f'{math.degrees(v):8.3f}' for v in joints.position)
               + ' deg')
-    if outcome == 'SUCCEEDED':
+    if goal.state is GoalState.SUCCEEDED:
         print('done')
         return 0
-    print(f'not done: the motion was {outcome.lower()}' + (f': {reason}' if reason else ''),
-          file=sys.stderr)
+    print(f'not done: the motion was {goal.state.name.lower()}'
+          + (f': {goal.reason}' if goal.reason else ''), file=sys.stderr)
     return 1
 
 
@@ -175,8 +172,8 @@ def _run(args: argparse.Namespace, client: MoveClient) -> int:
         service = 'move_linear' if args.lin else 'move_to_pose'
         result = client.call(GetPlan, service, request, args.timeout)
         if not result.plan.poses:
-            status = client.wait_goal(stamp, args.timeout)
-            print(f'refused: {status.get("last_reason")}', file=sys.stderr)
+            goal = client.wait_goal(stamp, args.timeout)
+            print(f'refused: {goal.reason}', file=sys.stderr)
             return 1
     else:
         values = [v if args.rad else math.radians(v) for v in args.values]

@@ -13,7 +13,6 @@ validate, plan and post requests. Every topic, service and parameter is document
 from __future__ import annotations
 
 from dataclasses import replace
-import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -29,6 +28,7 @@ from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState
 from lwr4_fri_bridge.ros.conversions import (fill_pose, fill_wrench, joint_vector_from_msg,
                                              matrix_from_pose, new_joint_state, ns_from_time,
                                              pose_stamped, time_from_ns)
+from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalTracker
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 import rclpy
@@ -66,9 +66,7 @@ class BridgeNode(Node):
         self._tools = self._read_tools()
         self._base_frame = self._tools.base_frame
         self._decimation = int(p('joint_states_decimation').value)
-        self._status_lock = threading.Lock()
-        self._last_outcome = ('', '', '', 0)
-        self._handles: list[tuple[MotionHandle, str, int]] = []
+        self._goals = GoalTracker()
         config = LoopConfig(
             bind_address=p('bind_address').value, port=int(p('fri_port').value),
             krc_address=p('krc_address').value or None,
@@ -279,45 +277,29 @@ class BridgeNode(Node):
             self._wrench_pub.publish(self._wrench_msg)
 
     # -- status -----------------------------------------------------------------------------
-    def _remember(self, handle: MotionHandle, what: str, stamp_ns: int) -> None:
-        with self._status_lock:
-            self._handles = [(handle, what, stamp_ns)] + [
-                h for h in self._handles if not h[0].done][:7]
-
     def _refuse(self, what: str, reason: str, stamp_ns: int = 0) -> None:
         self.get_logger().error(f'{what} refused: {reason}')
-        with self._status_lock:
-            self._last_outcome = (what, 'REFUSED', reason, stamp_ns)
+        self._goals.refuse(what, reason, stamp_ns)
 
     def _publish_motion_status(self) -> None:
         snap = self._client.latest()
-        with self._status_lock:
-            handles = self._handles
-            for handle, what, stamp_ns in reversed(handles):
-                if handle.done:
-                    self._last_outcome = (what, handle.status.name, handle.reason, stamp_ns)
-            self._handles = [h for h in handles if not h[0].done]
-            outcome = self._last_outcome
-            active = self._handles[0] if self._handles else None
+        active, last = self._goals.poll()
         state = snap.state.name if snap else LoopState.WAITING.name
         motion = snap.motion.name if snap else MotionKind.IDLE.name
-        key = (state, motion, outcome, active[2] if active else 0,
+        key = (state, motion, last, active.stamp_ns if active else 0,
                snap.fault if snap else '')
         if key == self._last_status_key:
             return
         self._last_status_key = key
         msg = DiagnosticStatus(name='lwr4_fri_bridge: motion', hardware_id='lwr4')
-        failed = outcome[1] in ('FAILED', 'REFUSED')
+        failed = last is not None and last.state.failed
         msg.level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
         msg.message = (f'{state.lower()}, {motion.lower()}; last goal: '
-                       + (f'{outcome[0]} {outcome[1].lower()}'
-                          + (f' ({outcome[2]})' if outcome[2] else '') if outcome[0]
-                          else 'none'))
+                       + (last.summary() if last else 'none'))
         values = {'state': state, 'motion': motion,
-                  'active_goal': active[1] if active else '',
-                  'active_goal_stamp_ns': str(active[2]) if active else '0',
-                  'last_goal': outcome[0], 'last_outcome': outcome[1],
-                  'last_reason': outcome[2], 'last_goal_stamp_ns': str(outcome[3]),
+                  'active_goal': active.what if active else '',
+                  'active_goal_stamp_ns': str(active.stamp_ns) if active else '0',
+                  **GoalReport.last_values(last),
                   'fault': snap.fault if snap else ''}
         msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         self._status_pub.publish(msg)
@@ -344,7 +326,7 @@ class BridgeNode(Node):
             self._refuse(what, str(err), stamp_ns)
             return None
         if handle is not None:
-            self._remember(handle, what, stamp_ns)
+            self._goals.track(handle, what, stamp_ns)
         return handle
 
     def _on_joint_command(self, msg: JointState) -> None:
@@ -426,7 +408,7 @@ class BridgeNode(Node):
         except (BridgeError, ValueError) as err:
             self._refuse(what, str(err), stamp)
             return response
-        self._remember(handle, what, stamp)
+        self._goals.track(handle, what, stamp)
         response.plan.poses = [pose_stamped(rows, self._base_frame, stamp) for rows in path]
         return response
 

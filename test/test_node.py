@@ -416,7 +416,7 @@ def test_lwr4_move_waits_for_its_goal_and_says_why_not(bridge):
     """lwr4_move reaches a joint goal (exit 0); an unreachable pose is refused, with why."""
     assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
     goal = _joint_goal(bridge, {0: 4.0, 5: -3.0})
-    result = _lwr4_move(bridge, 'joints', '--rad', *(repr(float(v)) for v in goal))
+    result = _lwr4_move(bridge, 'joints', '--rad', *(f'{v:.12f}' for v in goal))
     assert result.returncode == 0 and 'done' in result.stdout, result
     np.testing.assert_allclose(bridge.joints(), goal, atol=1e-6)
     result = _lwr4_move(bridge, 'pose', '1500', '0', '300', '0', '0', '0')

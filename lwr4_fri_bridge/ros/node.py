@@ -12,25 +12,22 @@ validate, plan and post requests. Every topic, service and parameter is document
 
 from __future__ import annotations
 
-from dataclasses import replace
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from lwr4_fri_bridge.errors import BridgeError
-from lwr4_fri_bridge.kinematics.tools import FLANGE, tool_config_from_params, ToolConfig
 from lwr4_fri_bridge.loop.client import LoopClient
-from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.handles import MotionHandle
-from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
-from lwr4_fri_bridge.motion import MotionLimits
-from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState
+from lwr4_fri_bridge.loop.messages import Snapshot
 from lwr4_fri_bridge.ros.conversions import (fill_pose, fill_wrench, joint_vector_from_msg,
                                              matrix_from_pose, new_joint_state, ns_from_time,
                                              pose_stamped, time_from_ns)
-from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalTracker
+from lwr4_fri_bridge.ros.diagnostics import link_status, motion_status
+from lwr4_fri_bridge.ros.goal_status import GoalTracker
+from lwr4_fri_bridge.ros.parameters import apply_changes, declare_parameters, read_startup
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -44,12 +41,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 #: Frame id of goals given in the world frame (the base sits at ``world_offset`` in it).
 WORLD_FRAME = 'world'
-DEFAULT_JOINT_NAMES = ['lwr_a1_joint', 'lwr_a2_joint', 'lwr_e1_joint', 'lwr_a3_joint',
-                       'lwr_a4_joint', 'lwr_a5_joint', 'lwr_a6_joint']
-
-
-def _descriptor(text: str, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, read_only=read_only)
 
 
 class BridgeNode(Node):
@@ -58,143 +49,29 @@ class BridgeNode(Node):
     def __init__(self, **kwargs) -> None:
         """Declare parameters, start the control loop and create the ROS interfaces."""
         super().__init__('lwr4_fri_bridge', **kwargs)
-        self._declare_parameters()
-        p = self.get_parameter
-        self._joint_names = list(p('joint_names').value)
-        if len(self._joint_names) != 7 or len(set(self._joint_names)) != 7:
-            raise BridgeError(f'joint_names needs 7 distinct names, got {self._joint_names}')
-        self._tools = self._read_tools()
-        self._base_frame = self._tools.base_frame
-        self._decimation = int(p('joint_states_decimation').value)
+        declare_parameters(self)
+        start = read_startup(self)
+        self._joint_names = list(start.joint_names)
+        self._tools = start.tools
+        self._base_frame = start.tools.base_frame
+        self._decimation = start.decimation
         self._goals = GoalTracker()
-        config = LoopConfig(
-            bind_address=p('bind_address').value, port=int(p('fri_port').value),
-            krc_address=p('krc_address').value or None,
-            link_timeout_s=float(p('link_timeout_s').value),
-            command_mode_timeout_s=float(p('command_mode_timeout_s').value),
-            limits=self._read_limits(),
-            tools={name: _rows(self._tools.tool_transform(name))
-                   for name in self._tools.tool_names},
-            active_tool=self._tools.active_tool,
-            jog_timeout_s=float(p('jog_timeout_s').value),
-            realtime_priority=int(p('loop_realtime_priority').value),
-            nice=int(p('loop_nice').value),
-            cpu_wake_latency_us=int(p('loop_cpu_wake_latency_us').value))
-        if p('loop_in_process').value:
-            self._client = LoopClient.in_process(config)
+        if start.loop_in_process:
+            self._client = LoopClient.in_process(start.loop)
         else:
-            self._client = LoopClient.in_thread(config)
+            self._client = LoopClient.in_thread(start.loop)
         self.get_logger().info(f'FRI socket bound to {self._client.address[0]}:'
                                f'{self._client.address[1]}; waiting for the KRC')
-        self._client.set_override(float(p('speed_override').value))
+        self._client.set_override(start.speed_override)
         self._create_publishers()
         self._create_inputs()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._count = 0
         self._client.add_listener(self._on_snapshot)
 
-    # -- parameters --------------------------------------------------------------------
-    def _declare_parameters(self) -> None:
-        d = MotionLimits.default()
-        ro = True
-        self.declare_parameter('fri_port', 49938, _descriptor('local UDP port of FRI', ro))
-        self.declare_parameter('bind_address', '0.0.0.0',
-                               _descriptor('local address of the FRI socket', ro))
-        self.declare_parameter('krc_address', '',
-                               _descriptor('accept measurements only from this IP; empty: '
-                                           'any', ro))
-        self.declare_parameter('joint_names', DEFAULT_JOINT_NAMES,
-                               _descriptor('joint names, FRI order A1 A2 E1 A3 A4 A5 A6', ro))
-        self.declare_parameter('base_frame', 'lwr_base_link',
-                               _descriptor('frame of poses and paths', ro))
-        self.declare_parameter('world_offset', [0.0] * 6,
-                               _descriptor('pose of the base in the world [x y z a b c], '
-                                           'm/rad', ro))
-        self.declare_parameter('tool_names', [FLANGE, 'tool1', 'tool2'],
-                               _descriptor('selectable tools; flange is the bare flange', ro))
-        self.declare_parameter('tools.tool1', [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
-                               _descriptor('TCP of tool1 in the flange [x y z a b c], m/rad',
-                                           ro))
-        self.declare_parameter('tools.tool2', [0.0, 0.05, 0.12, 0.0, 0.0, 0.7853981633974483],
-                               _descriptor('TCP of tool2 in the flange [x y z a b c], m/rad',
-                                           ro))
-        self.declare_parameter('active_tool', FLANGE, _descriptor('the tool in use'))
-        self.declare_parameter('joint_states_decimation', 1,
-                               _descriptor('publish the per-cycle topics every N cycles', ro))
-        self.declare_parameter('speed_override', 1.0,
-                               _descriptor('speed override 0.01..1.0 for every motion'))
-        self.declare_parameter('max_joint_velocity', list(d.velocity),
-                               _descriptor('joint speed limits, rad/s (<= datasheet)'))
-        self.declare_parameter('max_joint_acceleration', list(d.acceleration),
-                               _descriptor('joint acceleration limits, rad/s^2'))
-        self.declare_parameter('max_joint_jerk', list(d.jerk),
-                               _descriptor('joint jerk limits, rad/s^3'))
-        self.declare_parameter('max_cartesian_speed', d.linear_velocity,
-                               _descriptor('LIN and jog linear speed limit, m/s'))
-        self.declare_parameter('jog_timeout_s', 0.1, _descriptor('jog dead-man time, s', ro))
-        self.declare_parameter('link_timeout_s', 0.1,
-                               _descriptor('no measurement for this long: link lost, s', ro))
-        self.declare_parameter('command_mode_timeout_s', 5.0,
-                               _descriptor('a goal waits this long for command mode, s', ro))
-        self.declare_parameter('loop_in_process', True,
-                               _descriptor('run the 1 kHz loop in its own process', ro))
-        self.declare_parameter('loop_realtime_priority', LoopConfig.realtime_priority,
-                               _descriptor('SCHED_FIFO priority of the loop process, 0 none', ro))
-        self.declare_parameter('loop_nice', LoopConfig.nice,
-                               _descriptor('nice value of the loop process when '
-                                           'loop_realtime_priority is 0', ro))
-        self.declare_parameter('loop_cpu_wake_latency_us', LoopConfig.cpu_wake_latency_us,
-                               _descriptor('CPU wake-up limit the loop process holds, us '
-                                           '(0: idle CPUs poll, -1: leave alone)', ro))
-
-    def _read_tools(self) -> ToolConfig:
-        p = self.get_parameter
-        names = list(p('tool_names').value)
-        params = {'base_frame': p('base_frame').value,
-                  'world_offset': list(p('world_offset').value),
-                  'tool_names': names, 'active_tool': p('active_tool').value, 'tools': {}}
-        for name in names:
-            if name == FLANGE:
-                continue
-            key = f'tools.{name}'
-            if not self.has_parameter(key):
-                self.declare_parameter(key, Parameter.Type.DOUBLE_ARRAY,
-                                       _descriptor(f'TCP of {name} in the flange', True))
-            params['tools'][name] = list(self.get_parameter(key).value)
-        return tool_config_from_params(params)
-
-    def _read_limits(self, overrides: dict | None = None) -> MotionLimits:
-        p = self.get_parameter
-        values = {name: (overrides or {}).get(name, p(name).value)
-                  for name in ('max_joint_velocity', 'max_joint_acceleration', 'max_joint_jerk',
-                               'max_cartesian_speed')}
-        return replace(MotionLimits.default(),
-                       velocity=tuple(values['max_joint_velocity']),
-                       acceleration=tuple(values['max_joint_acceleration']),
-                       jerk=tuple(values['max_joint_jerk']),
-                       linear_velocity=float(values['max_cartesian_speed']))
-
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate run-time changes; a bad value is rejected with the reason."""
-        limit_changes = {}
-        for param in params:
-            name = param.name
-            try:
-                if name == 'speed_override':
-                    self._client.set_override(float(param.value))
-                elif name == 'active_tool':
-                    self._client.set_tool(str(param.value))
-                elif name in ('max_joint_velocity', 'max_joint_acceleration', 'max_joint_jerk',
-                              'max_cartesian_speed'):
-                    limit_changes[name] = param.value
-            except (BridgeError, ValueError, TypeError) as err:
-                return SetParametersResult(successful=False, reason=f'{name}: {err}')
-        if limit_changes:
-            try:
-                self._client.set_limits(self._read_limits(limit_changes))
-            except (BridgeError, ValueError, TypeError) as err:
-                return SetParametersResult(successful=False, reason=str(err))
-        return SetParametersResult(successful=True)
+        return apply_changes(self._client, params, lambda name: self.get_parameter(name).value)
 
     # -- interfaces --------------------------------------------------------------------
     def _create_publishers(self) -> None:
@@ -221,7 +98,7 @@ class BridgeNode(Node):
         self._krc_tcp_msg.header.frame_id = self._base_frame
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = self._base_frame
-        self._last_status_key = None
+        self._last_status: DiagnosticStatus | None = None
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(0.05, self._publish_motion_status)
 
@@ -282,40 +159,14 @@ class BridgeNode(Node):
         self._goals.refuse(what, reason, stamp_ns)
 
     def _publish_motion_status(self) -> None:
-        snap = self._client.latest()
-        active, last = self._goals.poll()
-        state = snap.state.name if snap else LoopState.WAITING.name
-        motion = snap.motion.name if snap else MotionKind.IDLE.name
-        key = (state, motion, last, active.stamp_ns if active else 0,
-               snap.fault if snap else '')
-        if key == self._last_status_key:
-            return
-        self._last_status_key = key
-        msg = DiagnosticStatus(name='lwr4_fri_bridge: motion', hardware_id='lwr4')
-        failed = last is not None and last.state.failed
-        msg.level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
-        msg.message = (f'{state.lower()}, {motion.lower()}; last goal: '
-                       + (last.summary() if last else 'none'))
-        values = {'state': state, 'motion': motion,
-                  'active_goal': active.what if active else '',
-                  'active_goal_stamp_ns': str(active.stamp_ns) if active else '0',
-                  **GoalReport.last_values(last),
-                  'fault': snap.fault if snap else ''}
-        msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        self._status_pub.publish(msg)
+        msg = motion_status(self._client.latest(), *self._goals.poll())
+        if msg != self._last_status:
+            self._last_status = msg
+            self._status_pub.publish(msg)
 
     def _publish_diagnostics(self) -> None:
-        snap = self._client.latest()
-        status = DiagnosticStatus(name='lwr4_fri_bridge: FRI link', hardware_id='lwr4')
-        if snap is None:
-            status.level = DiagnosticStatus.ERROR
-            status.message = 'no measurement from the KRC yet'
-        else:
-            status.level, status.message = _link_level(snap)
-            status.values = [KeyValue(key=k, value=str(v)) for k, v in _diag_values(snap)]
-        array = DiagnosticArray()
+        array = DiagnosticArray(status=[link_status(self._client.latest())])
         array.header.stamp = self.get_clock().now().to_msg()
-        array.status = [status]
         self._diag_pub.publish(array)
 
     # -- inputs -----------------------------------------------------------------------------
@@ -434,48 +285,6 @@ class BridgeNode(Node):
         except Exception as err:  # noqa: B902 - shutdown must go on
             self.get_logger().warning(f'closing the control loop: {err}')
         super().destroy_node()
-
-
-def _rows(matrix) -> tuple[float, ...] | None:
-    flat = tuple(float(v) for v in matrix[:3].reshape(-1))
-    identity = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
-    return None if flat == identity else flat
-
-
-def _link_level(snap: Snapshot) -> tuple[bytes, str]:
-    quality = enum_name(FriQuality, snap.quality)
-    state = snap.state.name.lower()
-    if snap.state is LoopState.WAITING or snap.drive_error:
-        return DiagnosticStatus.ERROR, f'{state}, quality {quality}, drive error ' \
-            f'0x{snap.drive_error:02x}' if snap.drive_error else f'{state}: no measurements'
-    if snap.state is LoopState.FAULTED or snap.quality < FriQuality.OK:
-        return DiagnosticStatus.WARN, f'{state}, quality {quality}' + (
-            f': {snap.fault}' if snap.fault else '')
-    return DiagnosticStatus.OK, f'{state}, quality {quality}'
-
-
-def _diag_values(snap: Snapshot) -> list[tuple[str, object]]:
-    fri_state = enum_name(FriState, snap.fri_state)
-    return [
-        ('loop state', snap.state.name), ('FRI state', fri_state),
-        ('quality', snap.quality), ('KRL phase', snap.krl_phase),
-        ('KRL fallback reason', snap.krl_reason),
-        ('KRC answer rate', f'{snap.answer_rate:.4f}'),
-        ('KRC latency [ms]', f'{snap.latency * 1e3:.3f}'),
-        ('KRC jitter [ms]', f'{snap.jitter * 1e3:.3f}'),
-        ('KRC miss rate', f'{snap.miss_rate:.4f}'), ('KRC miss counter', snap.miss_counter),
-        ('receive period [ms]', f'{snap.rx_period_s * 1e3:.3f}'),
-        ('answer time [us]', f'{snap.answer_time_s * 1e6:.1f}'),
-        ('cycle [ms]', f'{snap.dt * 1e3:.1f}'),
-        ('lost measurements', snap.lost), ('duplicated', snap.duplicates),
-        ('out of order', snap.stale), ('rejected datagrams', snap.rejected),
-        ('foreign datagrams', snap.foreign), ('link timeouts', snap.timeouts),
-        ('guard trips', snap.guard_trips), ('last guard rule', snap.guard_rule),
-        ('drive power', f'0x{snap.power:02x}'), ('drive errors', f'0x{snap.drive_error:02x}'),
-        ('drive warnings', f'0x{snap.drive_warning:02x}'),
-        ('speed override', f'{snap.override:.2f}'), ('tool', snap.tool),
-        ('fault', snap.fault),
-    ]
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,0 +1,100 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The node's two status messages, as pure functions of a :class:`Snapshot` and the goals.
+
+:func:`link_status` is the ``lwr4_fri_bridge: FRI link`` entry of ``/diagnostics``,
+:func:`motion_status` the ``~/motion_status`` message (see ``msg_docs/ros_interface.md``
+for every key). Nothing here spins, publishes or reads a clock: the same inputs give
+equal messages, which is how the node sees that the motion status has not changed.
+"""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
+from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState
+from lwr4_fri_bridge.ros.goal_status import GoalReport
+
+HARDWARE_ID = 'lwr4'
+LINK_NAME = 'lwr4_fri_bridge: FRI link'
+MOTION_NAME = 'lwr4_fri_bridge: motion'
+
+
+def link_status(snap: Snapshot | None) -> DiagnosticStatus:
+    """
+    Return the FRI link's diagnostic status for the latest snapshot (None: none yet).
+
+    ERROR without measurements or with a drive error, WARN after a KRC fallback or with
+    quality below OK, else OK; the values are the link's counters and statistics.
+    """
+    status = DiagnosticStatus(name=LINK_NAME, hardware_id=HARDWARE_ID)
+    if snap is None:
+        status.level = DiagnosticStatus.ERROR
+        status.message = 'no measurement from the KRC yet'
+        return status
+    status.level, status.message = _link_level(snap)
+    status.values = [KeyValue(key=k, value=str(v)) for k, v in _link_values(snap)]
+    return status
+
+
+def motion_status(snap: Snapshot | None, active: GoalReport | None,
+                  last: GoalReport | None) -> DiagnosticStatus:
+    """
+    Return the ``~/motion_status`` message: what the arm does and how the last goal ended.
+
+    :param snap: the latest snapshot, None before the first measurement
+    :param active: the newest goal in flight, None if none
+    :param last: the newest goal that ended, None if none has
+    """
+    state = snap.state if snap else LoopState.WAITING
+    motion = snap.motion if snap else MotionKind.IDLE
+    msg = DiagnosticStatus(name=MOTION_NAME, hardware_id=HARDWARE_ID)
+    failed = last is not None and last.state.failed
+    msg.level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
+    msg.message = (f'{state.name.lower()}, {motion.name.lower()}; last goal: '
+                   + (last.summary() if last else 'none'))
+    values = {'state': state.name, 'motion': motion.name,
+              'active_goal': active.what if active else '',
+              'active_goal_stamp_ns': str(active.stamp_ns) if active else '0',
+              **GoalReport.last_values(last),
+              'fault': snap.fault if snap else ''}
+    msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+    return msg
+
+
+def _link_level(snap: Snapshot) -> tuple[bytes, str]:
+    quality = enum_name(FriQuality, snap.quality)
+    state = snap.state.name.lower()
+    if snap.drive_error:
+        return (DiagnosticStatus.ERROR,
+                f'{state}, quality {quality}, drive error 0x{snap.drive_error:02x}')
+    if snap.state is LoopState.WAITING:
+        return DiagnosticStatus.ERROR, f'{state}: no measurements'
+    if snap.state is LoopState.FAULTED or snap.quality < FriQuality.OK:
+        return DiagnosticStatus.WARN, f'{state}, quality {quality}' + (
+            f': {snap.fault}' if snap.fault else '')
+    return DiagnosticStatus.OK, f'{state}, quality {quality}'
+
+
+def _link_values(snap: Snapshot) -> list[tuple[str, object]]:
+    return [
+        ('loop state', snap.state.name), ('FRI state', enum_name(FriState, snap.fri_state)),
+        ('quality', snap.quality), ('KRL phase', snap.krl_phase),
+        ('KRL fallback reason', snap.krl_reason),
+        ('KRC answer rate', f'{snap.answer_rate:.4f}'),
+        ('KRC latency [ms]', f'{snap.latency * 1e3:.3f}'),
+        ('KRC jitter [ms]', f'{snap.jitter * 1e3:.3f}'),
+        ('KRC miss rate', f'{snap.miss_rate:.4f}'), ('KRC miss counter', snap.miss_counter),
+        ('receive period [ms]', f'{snap.rx_period_s * 1e3:.3f}'),
+        ('answer time [us]', f'{snap.answer_time_s * 1e6:.1f}'),
+        ('cycle [ms]', f'{snap.dt * 1e3:.1f}'),
+        ('lost measurements', snap.lost), ('duplicated', snap.duplicates),
+        ('out of order', snap.stale), ('rejected datagrams', snap.rejected),
+        ('foreign datagrams', snap.foreign), ('link timeouts', snap.timeouts),
+        ('guard trips', snap.guard_trips), ('last guard rule', snap.guard_rule),
+        ('drive power', f'0x{snap.power:02x}'), ('drive errors', f'0x{snap.drive_error:02x}'),
+        ('drive warnings', f'0x{snap.drive_warning:02x}'),
+        ('speed override', f'{snap.override:.2f}'), ('tool', snap.tool),
+        ('fault', snap.fault),
+    ]

@@ -1,0 +1,89 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""The node's parameter table and its start-up checks, on a real rclpy node (no spinning)."""
+
+from __future__ import annotations
+
+from lwr4_fri_bridge.errors import ConfigError
+from lwr4_fri_bridge.loop.config import LoopConfig
+from lwr4_fri_bridge.motion import MotionLimits
+from lwr4_fri_bridge.ros.parameters import (declare_parameters, DEFAULT_JOINT_NAMES,
+                                            PARAMETERS, read_startup, RUN_TIME_PARAMETERS)
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+
+@pytest.fixture()
+def make_node():
+    """Yield a factory of nodes with parameter overrides; destroy them after the test."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    nodes = []
+
+    def make(**overrides) -> Node:
+        node = Node('lwr4_fri_bridge', context=context, parameter_overrides=[
+            Parameter(name.replace('__', '.'), value=value)
+            for name, value in overrides.items()])
+        nodes.append(node)
+        declare_parameters(node)
+        return node
+    yield make
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def test_the_table_declares_each_parameter_once_read_only_unless_run_time(make_node):
+    """Every name is declared; only override, tool and limits may change at run time."""
+    names = [spec.name for spec in PARAMETERS]
+    assert len(names) == len(set(names))
+    assert RUN_TIME_PARAMETERS == {'speed_override', 'active_tool', 'max_joint_velocity',
+                                   'max_joint_acceleration', 'max_joint_jerk',
+                                   'max_cartesian_speed'}
+    node = make_node()
+    for spec in PARAMETERS:
+        descriptor = node.describe_parameter(spec.name)
+        assert descriptor.read_only is not spec.run_time, spec.name
+        assert descriptor.description == spec.description
+
+
+def test_defaults_give_the_loop_its_own_defaults(make_node):
+    """Without overrides the loop gets the limits, timeouts and scheduling it defaults to."""
+    start = read_startup(make_node())
+    assert start.joint_names == DEFAULT_JOINT_NAMES and start.decimation == 1
+    assert start.loop_in_process and start.speed_override == 1.0
+    assert start.loop.limits == MotionLimits.default()
+    assert (start.loop.port, start.loop.bind_address, start.loop.krc_address) == (
+        49938, '0.0.0.0', None)
+    defaults = LoopConfig()
+    for name in ('link_timeout_s', 'command_mode_timeout_s', 'jog_timeout_s',
+                 'realtime_priority', 'nice', 'cpu_wake_latency_us'):
+        assert getattr(start.loop, name) == getattr(defaults, name), name
+    assert start.loop.tools['flange'] is None and start.loop.active_tool == 'flange'
+    assert start.loop.tools['tool1'] == (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+                                         0.0, 0.0, 1.0, 0.1)
+
+
+def test_a_further_tool_is_declared_and_read(make_node):
+    """A name added to tool_names gets its tools.<name> parameter."""
+    node = make_node(tool_names=['flange', 'gripper'], active_tool='gripper',
+                     tools__gripper=[0.0, 0.0, 0.2, 0.0, 0.0, 0.0])
+    start = read_startup(node)
+    assert sorted(start.loop.tools) == ['flange', 'gripper']
+    assert start.loop.tools['gripper'][11] == pytest.approx(0.2)
+    assert node.describe_parameter('tools.gripper').read_only
+
+
+@pytest.mark.parametrize('overrides, match', [
+    ({'joint_names': ['a', 'b', 'c', 'd', 'e', 'f']}, 'joint_names needs 7 distinct'),
+    ({'joint_names': ['a', 'b', 'c', 'd', 'e', 'f', 'a']}, 'joint_names needs 7 distinct'),
+    ({'joint_states_decimation': 0}, 'joint_states_decimation 0 must be 1 or more'),
+    ({'tool_names': ['flange', 'gripper']}, 'tools.gripper is not set'),
+    ({'active_tool': 'hammer'}, 'hammer'),
+])
+def test_invalid_startup_values_raise_config_error_naming_them(make_node, overrides, match):
+    """A bad read-only value stops the node at start with the parameter's name."""
+    with pytest.raises(ConfigError, match=match):
+        read_startup(make_node(**overrides))

@@ -61,6 +61,13 @@ def test_link_status_of_a_healthy_link_carries_the_statistics():
         'tool': 'flange', 'fault': ''}
 
 
+def test_status_names_carry_the_node_name_and_namespace():
+    """Two arms side by side publish /diagnostics entries told apart by name."""
+    assert link_status(None, 'left/lwr4_fri_bridge').name == 'left/lwr4_fri_bridge: FRI link'
+    status = motion_status(None, None, None, 'left/lwr4_fri_bridge')
+    assert status.name == 'left/lwr4_fri_bridge: motion'
+
+
 def test_link_status_levels():
     """Drive errors and lost links are errors; fallbacks and a poor link are warnings."""
     cases = [

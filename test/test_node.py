@@ -426,9 +426,12 @@ def test_lwr4_move_waits_for_its_goal_and_says_why_not(bridge):
 
 def test_diagnostics_report_the_link(bridge):
     """/diagnostics (1 Hz) carries the FRI state, quality and the KRC's statistics."""
+    def own() -> list[DiagnosticStatus]:  # a second arm would publish its own entries
+        return [a.status[0] for a in bridge.diagnostics
+                if a.status[0].name == 'lwr4_fri_bridge: FRI link']
     bridge.diagnostics.clear()
-    assert bridge.spin_until(lambda: len(bridge.diagnostics) >= 2, 5.0)
-    status = bridge.diagnostics[-1].status[0]
+    assert bridge.spin_until(lambda: len(own()) >= 2, 5.0)
+    status = own()[-1]
     keys = {kv.key: kv.value for kv in status.values}
     for key in ('FRI state', 'quality', 'KRC answer rate', 'KRC latency [ms]',
                 'KRC jitter [ms]', 'KRC miss rate', 'KRC miss counter', 'receive period [ms]',
@@ -477,5 +480,7 @@ def test_fallback_to_monitor_is_reported_and_recovered(tmp_path):
         assert b.set_param('speed_override', 1.0) == (True, '')
         stamp = _publish_goal(b, _joint_goal(b, {0: -5.0}))
         assert b.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
+        names = {array.status[0].name for array in b.diagnostics}
+        assert 'second_arm/lwr4_fri_bridge: FRI link' in names, names
     finally:
         b.close()

@@ -3,10 +3,13 @@
 """
 The node's two status messages, as pure functions of a :class:`Snapshot` and the goals.
 
-:func:`link_status` is the ``lwr4_fri_bridge: FRI link`` entry of ``/diagnostics``,
+:func:`link_status` is the ``<node>: FRI link`` entry of ``/diagnostics``,
 :func:`motion_status` the ``~/motion_status`` message (see ``msg_docs/ros_interface.md``
-for every key). Nothing here spins, publishes or reads a clock: the same inputs give
-equal messages, which is how the node sees that the motion status has not changed.
+for every key). ``<node>`` is the node's name with its namespace (``left/lwr4_fri_bridge``),
+so that two arms side by side are told apart on the one ``/diagnostics`` topic.
+
+Nothing here spins, publishes or reads a clock: the same inputs give equal messages, which
+is how the node sees that the motion status has not changed.
 """
 
 from __future__ import annotations
@@ -17,18 +20,20 @@ from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState
 from lwr4_fri_bridge.ros.goal_status import GoalReport
 
 HARDWARE_ID = 'lwr4'
-LINK_NAME = 'lwr4_fri_bridge: FRI link'
-MOTION_NAME = 'lwr4_fri_bridge: motion'
+#: The node's name in the default namespace; each status is named ``<node>: <what>``.
+DEFAULT_NODE = 'lwr4_fri_bridge'
 
 
-def link_status(snap: Snapshot | None) -> DiagnosticStatus:
+def link_status(snap: Snapshot | None, node: str = DEFAULT_NODE) -> DiagnosticStatus:
     """
     Return the FRI link's diagnostic status for the latest snapshot (None: none yet).
 
     ERROR without measurements or with a drive error, WARN after a KRC fallback or with
     quality below OK, else OK; the values are the link's counters and statistics.
+
+    :param node: the node's name with its namespace, no leading slash
     """
-    status = DiagnosticStatus(name=LINK_NAME, hardware_id=HARDWARE_ID)
+    status = DiagnosticStatus(name=f'{node}: FRI link', hardware_id=HARDWARE_ID)
     if snap is None:
         status.level = DiagnosticStatus.ERROR
         status.message = 'no measurement from the KRC yet'
@@ -39,17 +44,18 @@ def link_status(snap: Snapshot | None) -> DiagnosticStatus:
 
 
 def motion_status(snap: Snapshot | None, active: GoalReport | None,
-                  last: GoalReport | None) -> DiagnosticStatus:
+                  last: GoalReport | None, node: str = DEFAULT_NODE) -> DiagnosticStatus:
     """
     Return the ``~/motion_status`` message: what the arm does and how the last goal ended.
 
     :param snap: the latest snapshot, None before the first measurement
     :param active: the newest goal in flight, None if none
     :param last: the newest goal that ended, None if none has
+    :param node: the node's name with its namespace, no leading slash
     """
     state = snap.state if snap else LoopState.WAITING
     motion = snap.motion if snap else MotionKind.IDLE
-    msg = DiagnosticStatus(name=MOTION_NAME, hardware_id=HARDWARE_ID)
+    msg = DiagnosticStatus(name=f'{node}: motion', hardware_id=HARDWARE_ID)
     failed = last is not None and last.state.failed
     msg.level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
     msg.message = (f'{state.name.lower()}, {motion.name.lower()}; last goal: '

@@ -99,6 +99,7 @@ class BridgeNode(Node):
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = self._base_frame
         self._last_status: DiagnosticStatus | None = None
+        self._diagnostic_name = self.get_fully_qualified_name().lstrip('/')
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(0.05, self._publish_motion_status)
 
@@ -159,13 +160,14 @@ class BridgeNode(Node):
         self._goals.refuse(what, reason, stamp_ns)
 
     def _publish_motion_status(self) -> None:
-        msg = motion_status(self._client.latest(), *self._goals.poll())
+        msg = motion_status(self._client.latest(), *self._goals.poll(), self._diagnostic_name)
         if msg != self._last_status:
             self._last_status = msg
             self._status_pub.publish(msg)
 
     def _publish_diagnostics(self) -> None:
-        array = DiagnosticArray(status=[link_status(self._client.latest())])
+        array = DiagnosticArray(status=[link_status(self._client.latest(),
+                                                    self._diagnostic_name)])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(array)
 

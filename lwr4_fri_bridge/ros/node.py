@@ -6,8 +6,10 @@ The ROS 2 node ``lwr4_fri_bridge``: a thin layer over the control loop.
 The 1 kHz loop runs in a child process of its own (parameter ``loop_in_process``), so no
 ROS callback or publish ever delays an answer to the KRC. Snapshots arrive in this process
 on a dispatcher thread, which publishes the per-cycle topics; callbacks and services only
-validate, plan and post requests. Every topic, service and parameter is documented in
-``msg_docs/ros_interface.md``.
+validate, plan and post requests. They run in a multi-threaded executor, in one callback
+group per concern (status timers, jogs and streams, goals, the services that wait for the
+arm), so a stop waiting for the arm holds up nothing else. Every topic, service and
+parameter is documented in ``msg_docs/ros_interface.md``.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -41,6 +44,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 #: Frame id of goals given in the world frame (the base sits at ``world_offset`` in it).
 WORLD_FRAME = 'world'
+#: How long ``~/stop`` waits for the arm to come to rest, s.
+STOP_WAIT_S = 5.0
+#: How long ``~/request_command_mode`` waits for the loop to take the request, s.
+COMMAND_MODE_WAIT_S = 2.0
+#: Executor threads: one for each callback group of the node (its default group serves the
+#: parameter services) and a second for the waiting services.
+EXECUTOR_THREADS = 6
 
 
 class BridgeNode(Node):
@@ -63,6 +73,18 @@ class BridgeNode(Node):
         self.get_logger().info(f'FRI socket bound to {self._client.address[0]}:'
                                f'{self._client.address[1]}; waiting for the KRC')
         self._client.set_override(start.speed_override)
+        # One callback group per concern. A MultiThreadedExecutor runs the callbacks of one
+        # mutually exclusive group one at a time, and every callback not given a group is in
+        # the node's default one: a stop waiting for the arm would hold up everything else.
+        #: The status timers: never behind a goal's planning or a waiting service.
+        self._report_group = MutuallyExclusiveCallbackGroup()
+        #: Jogs and streamed commands: each refreshes a dead-man or a target, so it must not
+        #: wait behind the planning of a goal.
+        self._stream_group = MutuallyExclusiveCallbackGroup()
+        #: Goals and the planning services, handled one at a time in order of arrival.
+        self._goal_group = MutuallyExclusiveCallbackGroup()
+        #: The services that wait for the arm (stop, command mode); they only post and wait.
+        self._wait_group = ReentrantCallbackGroup()
         self._create_publishers()
         self._create_inputs()
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -100,21 +122,25 @@ class BridgeNode(Node):
         self._wrench_msg.header.frame_id = self._base_frame
         self._last_status: DiagnosticStatus | None = None
         self._diagnostic_name = self.get_fully_qualified_name().lstrip('/')
-        self.create_timer(1.0, self._publish_diagnostics)
-        self.create_timer(0.05, self._publish_motion_status)
+        self.create_timer(1.0, self._publish_diagnostics, callback_group=self._report_group)
+        self.create_timer(0.05, self._publish_motion_status, callback_group=self._report_group)
 
     def _create_inputs(self) -> None:
-        self.create_subscription(JointState, '~/joint_command', self._on_joint_command, 10)
-        self.create_subscription(Float64MultiArray, '~/commands', self._on_commands, 10)
-        self.create_subscription(JointTrajectory, '~/joint_trajectory',
-                                 self._on_joint_trajectory, 10)
-        self.create_subscription(PoseStamped, '~/cartesian_goal', self._on_cartesian_goal, 10)
-        self.create_subscription(JointState, '~/jog/joint', self._on_jog_joint, 10)
-        self.create_subscription(TwistStamped, '~/jog/twist', self._on_jog_twist, 10)
-        self.create_service(GetPlan, '~/move_to_pose', self._handle_move_to_pose)
-        self.create_service(GetPlan, '~/move_linear', self._handle_move_linear)
-        self.create_service(Trigger, '~/stop', self._handle_stop)
-        self.create_service(SetBool, '~/request_command_mode', self._handle_command_mode)
+        goals, stream, wait = self._goal_group, self._stream_group, self._wait_group
+        for msg_type, topic, callback, group in (
+                (JointState, '~/joint_command', self._on_joint_command, goals),
+                (JointTrajectory, '~/joint_trajectory', self._on_joint_trajectory, goals),
+                (PoseStamped, '~/cartesian_goal', self._on_cartesian_goal, goals),
+                (Float64MultiArray, '~/commands', self._on_commands, stream),
+                (JointState, '~/jog/joint', self._on_jog_joint, stream),
+                (TwistStamped, '~/jog/twist', self._on_jog_twist, stream)):
+            self.create_subscription(msg_type, topic, callback, 10, callback_group=group)
+        for srv_type, name, callback, group in (
+                (GetPlan, '~/move_to_pose', self._handle_move_to_pose, goals),
+                (GetPlan, '~/move_linear', self._handle_move_linear, goals),
+                (Trigger, '~/stop', self._handle_stop, wait),
+                (SetBool, '~/request_command_mode', self._handle_command_mode, wait)):
+            self.create_service(srv_type, name, callback, callback_group=group)
 
     # -- per-cycle publishing (dispatcher thread) ---------------------------------------
     def _on_snapshot(self, snap: Snapshot) -> None:
@@ -267,7 +293,7 @@ class BridgeNode(Node):
 
     def _handle_stop(self, request: Trigger.Request, response: Trigger.Response):
         handle = self._client.stop()
-        status = handle.wait(5.0)
+        status = handle.wait(STOP_WAIT_S)
         response.success = handle.succeeded
         response.message = f'stop {status.name.lower()}' + (
             f': {handle.reason}' if handle.reason else '')
@@ -275,7 +301,7 @@ class BridgeNode(Node):
 
     def _handle_command_mode(self, request: SetBool.Request, response: SetBool.Response):
         handle = self._client.request_command_mode(request.data)
-        status = handle.wait(2.0)
+        status = handle.wait(COMMAND_MODE_WAIT_S)
         response.success = handle.succeeded
         response.message = handle.reason or status.name.lower()
         return response
@@ -295,7 +321,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = BridgeNode()
-        executor = MultiThreadedExecutor(num_threads=4)
+        executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -7,7 +7,7 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticStatus
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
 from lwr4_fri_bridge.robot_types import FriQuality, FriState
-from lwr4_fri_bridge.ros.diagnostics import link_status, motion_status
+from lwr4_fri_bridge.ros.diagnostics import link_status, motion_status, STALE_AFTER_S
 from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalState
 
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
@@ -26,6 +26,10 @@ HEALTHY = Snapshot(
     goal_id=17, override=0.5, fault='')
 
 
+#: Wall-clock time 4 ms after HEALTHY's measurement, ns.
+NOW = HEALTHY.stamp_ns + 4_000_000
+
+
 def _snapshot(**changes) -> Snapshot:
     """Return :data:`HEALTHY` with ``changes`` (field names as keywords)."""
     return HEALTHY._replace(**changes)
@@ -37,7 +41,7 @@ def _values(status: DiagnosticStatus) -> dict[str, str]:
 
 def test_link_status_before_the_first_measurement_is_an_error():
     """No snapshot yet: ERROR with the reason, no values."""
-    status = link_status(None)
+    status = link_status(None, now_ns=NOW)
     assert (status.name, status.hardware_id) == ('lwr4_fri_bridge: FRI link', 'lwr4')
     assert status.level == DiagnosticStatus.ERROR
     assert status.message == 'no measurement from the KRC yet' and status.values == []
@@ -45,7 +49,7 @@ def test_link_status_before_the_first_measurement_is_an_error():
 
 def test_link_status_of_a_healthy_link_carries_the_statistics():
     """Command mode, perfect quality: OK; the counters in their units and formats."""
-    status = link_status(_snapshot())
+    status = link_status(_snapshot(), now_ns=NOW)
     assert status.level == DiagnosticStatus.OK
     assert status.message == 'command, quality PERFECT'
     values = _values(status)
@@ -63,9 +67,10 @@ def test_link_status_of_a_healthy_link_carries_the_statistics():
 
 def test_status_names_carry_the_node_name_and_namespace():
     """Two arms side by side publish /diagnostics entries told apart by name."""
-    assert link_status(None, 'left/lwr4_fri_bridge').name == 'left/lwr4_fri_bridge: FRI link'
-    status = motion_status(None, None, None, 'left/lwr4_fri_bridge')
-    assert status.name == 'left/lwr4_fri_bridge: motion'
+    node = 'left/lwr4_fri_bridge'
+    assert link_status(None, now_ns=NOW, node=node).name == 'left/lwr4_fri_bridge: FRI link'
+    assert motion_status(None, None, None, now_ns=NOW, node=node).name == (
+        'left/lwr4_fri_bridge: motion')
 
 
 def test_link_status_levels():
@@ -82,20 +87,20 @@ def test_link_status_levels():
          'monitor, quality OK'),
     ]
     for changes, level, message in cases:
-        status = link_status(_snapshot(**changes))
+        status = link_status(_snapshot(**changes), now_ns=NOW)
         assert (status.level, status.message) == (level, message), changes
 
 
 def test_link_status_names_values_outside_the_enums_by_number():
     """A quality or FRI state that no enum member has is shown as its number."""
-    status = link_status(_snapshot(quality=7, fri_state=9))
+    status = link_status(_snapshot(quality=7, fri_state=9), now_ns=NOW)
     assert status.message == 'command, quality 7'
     assert _values(status)['FRI state'] == '9' and _values(status)['quality'] == '7'
 
 
 def test_motion_status_before_anything_happened():
     """No snapshot, no goal: waiting, idle, no last goal; every key present, in order."""
-    status = motion_status(None, None, None)
+    status = motion_status(None, None, None, now_ns=NOW)
     assert (status.name, status.level) == ('lwr4_fri_bridge: motion', DiagnosticStatus.OK)
     assert status.message == 'waiting, idle; last goal: none'
     assert [(kv.key, kv.value) for kv in status.values] == [
@@ -108,7 +113,7 @@ def test_motion_status_reports_the_active_and_the_last_goal():
     """The active goal's input and stamp; the last goal's outcome, reason and stamp."""
     active = GoalReport('move_linear', GoalState.ACTIVE, 'linear', 222)
     last = GoalReport('joint_command', GoalState.CANCELLED, 'superseded by goal 9', 111)
-    status = motion_status(_snapshot(motion=MotionKind.LINEAR), active, last)
+    status = motion_status(_snapshot(motion=MotionKind.LINEAR), active, last, now_ns=NOW)
     assert status.level == DiagnosticStatus.OK
     assert status.message == ('command, linear; last goal: joint_command cancelled '
                               '(superseded by goal 9)')
@@ -124,7 +129,7 @@ def test_motion_status_warns_after_a_failure_or_refusal():
     for state in (GoalState.FAILED, GoalState.REFUSED):
         last = GoalReport('cartesian_goal', state, 'out of reach', 5)
         snap = _snapshot(state=LoopState.FAULTED, motion=MotionKind.IDLE, fault='fell back')
-        status = motion_status(snap, None, last)
+        status = motion_status(snap, None, last, now_ns=NOW)
         assert status.level == DiagnosticStatus.WARN
         assert _values(status)['last_outcome'] == state.name
         assert _values(status)['fault'] == 'fell back'
@@ -134,7 +139,24 @@ def test_motion_status_is_equal_for_equal_inputs_only():
     """The node publishes on change: equal inputs give equal messages, a change differs."""
     last = GoalReport('commands', GoalState.SUCCEEDED, 'reached', 0)
     snap = _snapshot()
-    assert motion_status(snap, None, last) == motion_status(_snapshot(cycle=9999), None, last)
-    assert motion_status(snap, None, last) != motion_status(snap, None, None)
-    assert motion_status(snap, None, last) != motion_status(
-        snap, GoalReport('jog/joint', GoalState.ACTIVE, '', 1), last)
+    status = motion_status(snap, None, last, now_ns=NOW)
+    assert status == motion_status(_snapshot(cycle=9999), None, last, now_ns=NOW + 5_000_000)
+    assert status != motion_status(snap, None, None, now_ns=NOW)
+    assert status != motion_status(snap, GoalReport('jog/joint', GoalState.ACTIVE, '', 1), last,
+                                   now_ns=NOW)
+
+
+def test_a_silent_krc_shows_as_a_lost_link_not_as_the_last_state():
+    """No snapshot for over STALE_AFTER_S: ERROR, and the loop is waiting, idle."""
+    silent = HEALTHY.stamp_ns + int((STALE_AFTER_S + 1.25) * 1e9)
+    status = link_status(HEALTHY, now_ns=silent)
+    assert status.level == DiagnosticStatus.ERROR
+    assert status.message == 'waiting: no measurement for 2.2 s'
+    assert _values(status)['loop state'] == 'WAITING'
+    assert _values(status)['lost measurements'] == '2'  # the counters of the last measurement
+    motion = motion_status(HEALTHY, None, None, now_ns=silent)
+    assert (_values(motion)['state'], _values(motion)['motion']) == ('WAITING', 'IDLE')
+    assert motion == motion_status(HEALTHY, None, None, now_ns=silent + 10**9)
+    just_in_time = HEALTHY.stamp_ns + int(STALE_AFTER_S * 1e9)
+    assert link_status(HEALTHY, now_ns=just_in_time).level == DiagnosticStatus.OK
+    assert _values(motion_status(HEALTHY, None, None, now_ns=just_in_time))['state'] == 'COMMAND'

@@ -413,13 +413,14 @@ def test_status_and_diagnostics_go_on_while_stop_waits_for_the_arm():
     The simulated KRC is paused mid-motion: the loop hears nothing, so the stop cannot be
     carried out and the service waits its full 5 s. Meanwhile the goal in flight fails on
     the link timeout, and that must reach motion_status (20 Hz timer), and /diagnostics
-    (1 Hz) must keep coming, while the stop's callback is still waiting.
+    (1 Hz) must keep coming and say that the link is lost, while the stop's callback is
+    still waiting.
     """
     b = Bridge(namespace='/paused_arm')
 
-    def own_diagnostics() -> int:  # the module's bridge publishes on /diagnostics as well
-        return sum(a.status[0].name == 'paused_arm/lwr4_fri_bridge: FRI link'
-                   for a in b.diagnostics)
+    def own_diagnostics() -> list[DiagnosticStatus]:  # the module's bridge publishes too
+        return [a.status[0] for a in b.diagnostics
+                if a.status[0].name == 'paused_arm/lwr4_fri_bridge: FRI link']
     try:
         stamp = _publish_goal(b, _joint_goal(b, {0: 60.0}))
         assert b.spin_until(lambda: b.status.get('motion') == 'JOINT', 10.0), b.status
@@ -427,20 +428,24 @@ def test_status_and_diagnostics_go_on_while_stop_waits_for_the_arm():
         client = b.node.create_client(Trigger, f'{b.bridge}/stop')
         assert client.wait_for_service(timeout_sec=10.0)
         os.kill(b.sim.pid, signal.SIGSTOP)
-        before = own_diagnostics()
+        before = len(own_diagnostics())
         future = client.call_async(Trigger.Request())
         waiting = []  # (motion_status, /diagnostics received) while the stop waits
 
         def answered() -> bool:
             if not future.done():
-                waiting.append((dict(b.status), own_diagnostics() - before))
+                waiting.append((dict(b.status), own_diagnostics()[before:]))
             return future.done()
         assert b.spin_until(answered, 20.0), 'stop did not answer'
         assert not future.result().success and 'pending' in future.result().message
         reported = [s for s, _ in waiting if s.get('last_goal_stamp_ns') == str(stamp)]
         assert reported and reported[0]['last_outcome'] == 'FAILED', waiting[-1]
         assert 'no measurement from the KRC' in reported[0]['last_reason']
-        assert waiting[-1][1] >= 2, 'no /diagnostics while stop waited'
+        assert 'WAITING' in {s['state'] for s, _ in waiting}, waiting[-1][0]
+        diagnostics = waiting[-1][1]
+        assert len(diagnostics) >= 2, 'no /diagnostics while stop waited'
+        assert diagnostics[-1].level == DiagnosticStatus.ERROR, diagnostics[-1].message
+        assert 'no measurement for' in diagnostics[-1].message
     finally:
         os.kill(b.sim.pid, signal.SIGCONT)
         b.close()

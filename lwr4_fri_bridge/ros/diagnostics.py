@@ -8,8 +8,11 @@ The node's two status messages, as pure functions of a :class:`Snapshot` and the
 for every key). ``<node>`` is the node's name with its namespace (``left/lwr4_fri_bridge``),
 so that two arms side by side are told apart on the one ``/diagnostics`` topic.
 
-Nothing here spins, publishes or reads a clock: the same inputs give equal messages, which
-is how the node sees that the motion status has not changed.
+The loop sends a snapshot for each measurement and none while the KRC is silent, so a
+snapshot older than :data:`STALE_AFTER_S` means the link is lost: both messages then say
+what the loop does then (waiting, idle), not what it did at the last measurement. Nothing
+here spins, publishes or reads a clock (the caller passes ``now_ns``): the same inputs give
+equal messages, which is how the node sees that the motion status has not changed.
 """
 
 from __future__ import annotations
@@ -22,15 +25,22 @@ from lwr4_fri_bridge.ros.goal_status import GoalReport
 HARDWARE_ID = 'lwr4'
 #: The node's name in the default namespace; each status is named ``<node>: <what>``.
 DEFAULT_NODE = 'lwr4_fri_bridge'
+#: A snapshot older than this means the KRC has gone silent, s. The loop's own link timeout
+#: is shorter; this allows for the node lagging the loop in a scheduling stall, so that
+#: the status does not flap on a busy machine.
+STALE_AFTER_S = 1.0
 
 
-def link_status(snap: Snapshot | None, node: str = DEFAULT_NODE) -> DiagnosticStatus:
+def link_status(snap: Snapshot | None, *, now_ns: int,
+                node: str = DEFAULT_NODE) -> DiagnosticStatus:
     """
     Return the FRI link's diagnostic status for the latest snapshot (None: none yet).
 
-    ERROR without measurements or with a drive error, WARN after a KRC fallback or with
-    quality below OK, else OK; the values are the link's counters and statistics.
+    ERROR without measurements (none yet, or none for :data:`STALE_AFTER_S`) or with a
+    drive error, WARN after a KRC fallback or with quality below OK, else OK; the values
+    are the link's counters and statistics at the last measurement.
 
+    :param now_ns: wall-clock time now, ns since the epoch (the clock of ``stamp_ns``)
     :param node: the node's name with its namespace, no leading slash
     """
     status = DiagnosticStatus(name=f'{node}: FRI link', hardware_id=HARDWARE_ID)
@@ -38,23 +48,33 @@ def link_status(snap: Snapshot | None, node: str = DEFAULT_NODE) -> DiagnosticSt
         status.level = DiagnosticStatus.ERROR
         status.message = 'no measurement from the KRC yet'
         return status
-    status.level, status.message = _link_level(snap)
+    silent_s = _silent_s(snap, now_ns)
+    if silent_s:
+        snap = snap._replace(state=LoopState.WAITING, motion=MotionKind.IDLE)
+        status.level = DiagnosticStatus.ERROR
+        status.message = f'waiting: no measurement for {silent_s:.1f} s'
+    else:
+        status.level, status.message = _link_level(snap)
     status.values = [KeyValue(key=k, value=str(v)) for k, v in _link_values(snap)]
     return status
 
 
 def motion_status(snap: Snapshot | None, active: GoalReport | None,
-                  last: GoalReport | None, node: str = DEFAULT_NODE) -> DiagnosticStatus:
+                  last: GoalReport | None, *, now_ns: int,
+                  node: str = DEFAULT_NODE) -> DiagnosticStatus:
     """
     Return the ``~/motion_status`` message: what the arm does and how the last goal ended.
 
     :param snap: the latest snapshot, None before the first measurement
     :param active: the newest goal in flight, None if none
     :param last: the newest goal that ended, None if none has
+    :param now_ns: wall-clock time now, ns since the epoch (the clock of ``stamp_ns``)
     :param node: the node's name with its namespace, no leading slash
     """
-    state = snap.state if snap else LoopState.WAITING
-    motion = snap.motion if snap else MotionKind.IDLE
+    if snap is None or _silent_s(snap, now_ns):
+        state, motion = LoopState.WAITING, MotionKind.IDLE
+    else:
+        state, motion = snap.state, snap.motion
     msg = DiagnosticStatus(name=f'{node}: motion', hardware_id=HARDWARE_ID)
     failed = last is not None and last.state.failed
     msg.level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
@@ -67,6 +87,12 @@ def motion_status(snap: Snapshot | None, active: GoalReport | None,
               'fault': snap.fault if snap else ''}
     msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
     return msg
+
+
+def _silent_s(snap: Snapshot, now_ns: int) -> float:
+    """Return how long the KRC has been silent if longer than STALE_AFTER_S, else 0.0, s."""
+    age_s = (now_ns - snap.stamp_ns) * 1e-9
+    return age_s if age_s > STALE_AFTER_S else 0.0
 
 
 def _link_level(snap: Snapshot) -> tuple[bytes, str]:

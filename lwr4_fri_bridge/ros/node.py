@@ -186,14 +186,15 @@ class BridgeNode(Node):
         self._goals.refuse(what, reason, stamp_ns)
 
     def _publish_motion_status(self) -> None:
-        msg = motion_status(self._client.latest(), *self._goals.poll(), self._diagnostic_name)
+        msg = motion_status(self._client.latest(), *self._goals.poll(), now_ns=time.time_ns(),
+                            node=self._diagnostic_name)
         if msg != self._last_status:
             self._last_status = msg
             self._status_pub.publish(msg)
 
     def _publish_diagnostics(self) -> None:
-        array = DiagnosticArray(status=[link_status(self._client.latest(),
-                                                    self._diagnostic_name)])
+        array = DiagnosticArray(status=[link_status(
+            self._client.latest(), now_ns=time.time_ns(), node=self._diagnostic_name)])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(array)
 

@@ -4,12 +4,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+import re
+
 from diagnostic_msgs.msg import DiagnosticStatus
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
 from lwr4_fri_bridge.robot_types import FriQuality, FriState
 from lwr4_fri_bridge.ros.diagnostics import link_status, motion_status, STALE_AFTER_S
 from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalState
 
+INTERFACE_DOC = Path(__file__).resolve().parent.parent / 'msg_docs' / 'ros_interface.md'
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
 
@@ -160,3 +164,14 @@ def test_a_silent_krc_shows_as_a_lost_link_not_as_the_last_state():
     just_in_time = HEALTHY.stamp_ns + int(STALE_AFTER_S * 1e9)
     assert link_status(HEALTHY, now_ns=just_in_time).level == DiagnosticStatus.OK
     assert _values(motion_status(HEALTHY, None, None, now_ns=just_in_time))['state'] == 'COMMAND'
+
+
+def test_motion_status_keys_and_outcomes_are_the_documented_ones():
+    """ros_interface.md names the keys of motion_status in order, and the ended states."""
+    row = next(line for line in INTERFACE_DOC.read_text().splitlines()
+               if line.startswith('| `~/motion_status`'))
+    keys = row.split(' keys ', 1)[1].split(';', 1)[0]
+    status = motion_status(None, None, None, now_ns=NOW)
+    assert re.findall(r'`(\w+)`', keys) == [kv.key for kv in status.values]
+    outcomes = re.search(r'`last_outcome` \(([A-Z, ]+)\)', keys).group(1).split(', ')
+    assert outcomes == [state.name for state in GoalState if state.done]

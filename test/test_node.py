@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
+import re
 import signal
 import socket
 import subprocess
@@ -21,8 +23,9 @@ from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 import rclpy
+from rclpy._rclpy_pybind11 import NodeNameNonExistentError
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -36,6 +39,7 @@ CYCLE_MS = 4  # see test_control_loop.py for why not 1 ms
 BRIDGE = '/lwr4_fri_bridge'
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
+INTERFACE_DOC = Path(__file__).resolve().parent.parent / 'msg_docs' / 'ros_interface.md'
 NAMES = ['lwr_a1_joint', 'lwr_a2_joint', 'lwr_e1_joint', 'lwr_a3_joint', 'lwr_a4_joint',
          'lwr_a5_joint', 'lwr_a6_joint']
 
@@ -484,6 +488,65 @@ def test_diagnostics_report_the_link(bridge):
         assert key in keys, key
     assert float(keys['KRC answer rate']) > 0.9
     assert abs(float(keys['receive period [ms]']) - CYCLE_MS) < CYCLE_MS
+
+
+def test_a_bad_parameter_stops_the_node_at_start_naming_it():
+    """joint_states_decimation 0 or an unknown active tool: exit 1, one line that says why."""
+    for param, reason in (('joint_states_decimation:=0', 'joint_states_decimation 0 must be'),
+                          ('active_tool:=hammer', 'hammer')):
+        result = subprocess.run(
+            [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args', '-p', param,
+             '-p', f'fri_port:={_free_port()}', '-p', 'bind_address:=127.0.0.1'],
+            capture_output=True, text=True, timeout=60)
+        assert result.returncode == 1, result
+        assert reason in result.stderr and 'Traceback' not in result.stderr, result.stderr
+
+
+def _documented(section: str) -> dict[str, str]:
+    """Return name -> type of the rows of one table of ros_interface.md, as written there."""
+    text = INTERFACE_DOC.read_text()
+    table = text.split(f'\n## {section}\n', 1)[1].split('\n## ', 1)[0]
+    return dict(re.findall(r'^\| `([^`]+)` \| ([^ |]+) \|', table, re.MULTILINE))
+
+
+def _as_in_graph(section: str, kind: str) -> dict[str, str]:
+    """Return the documented topics or services as the ROS graph names them, with types."""
+    rows = {}
+    for name, type_name in _documented(section).items():
+        if name.startswith('~/'):
+            name = f'{BRIDGE}/{name[2:]}'
+        package, *_, leaf = type_name.split('/')
+        rows[name if name.startswith('/') else f'/{name}'] = f'{package}/{kind}/{leaf}'
+    return rows
+
+
+def test_the_interface_is_what_ros_interface_md_documents(bridge):
+    """Every documented topic, service and parameter exists, and nothing else; same types."""
+    node, name = bridge.node, BRIDGE.lstrip('/')
+    expected = {'published': _as_in_graph('Published', 'msg'),
+                'inputs': _as_in_graph('Inputs (topics)', 'msg'),
+                'services': _as_in_graph('Services', 'srv')}
+    standard = ('/rosout', '/parameter_events', 'rcl_interfaces/', 'type_description_interfaces/')
+
+    def graph() -> dict[str, dict[str, str]] | None:
+        try:
+            found = {
+                'published': node.get_publisher_names_and_types_by_node(name, '/'),
+                'inputs': node.get_subscriber_names_and_types_by_node(name, '/'),
+                'services': node.get_service_names_and_types_by_node(name, '/'),
+            }
+        except NodeNameNonExistentError:  # not discovered by name yet
+            return None
+        return {kind: {topic: types[0] for topic, types in entries
+                       if not any(topic == s or types[0].startswith(s) for s in standard)}
+                for kind, entries in found.items()}
+    bridge.spin_until(lambda: graph() == expected, 10.0)
+    assert graph() == expected
+    names = set(bridge.call(ListParameters, 'list_parameters',
+                            ListParameters.Request()).result.names)
+    names -= {'use_sim_time', 'start_type_description_service'}  # every rclpy node's
+    documented = set(_documented('Parameters')) - {'tools.<name>'}
+    assert names == documented | {'tools.tool1', 'tools.tool2'}
 
 
 def test_joint_states_written_to_a_rosbag2_file_read_back_intact(bridge, tmp_path):

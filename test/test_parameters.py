@@ -4,6 +4,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+import re
+
 from lwr4_fri_bridge.errors import ConfigError
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.motion import MotionLimits
@@ -13,6 +16,8 @@ import pytest
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+
+INTERFACE_DOC = Path(__file__).resolve().parent.parent / 'msg_docs' / 'ros_interface.md'
 
 
 @pytest.fixture()
@@ -87,3 +92,15 @@ def test_invalid_startup_values_raise_config_error_naming_them(make_node, overri
     """A bad read-only value stops the node at start with the parameter's name."""
     with pytest.raises(ConfigError, match=match):
         read_startup(make_node(**overrides))
+
+
+def test_ros_interface_md_documents_the_table():
+    """The Parameters table of ros_interface.md has each name once, with its run-time flag."""
+    table = INTERFACE_DOC.read_text().split('\n## Parameters\n', 1)[1].split('\n## ', 1)[0]
+    rows = re.findall(r'^\| `([^`]+)` \| [^|]+ \| [^|]+ \| (yes|no) \|', table, re.MULTILINE)
+    documented = dict(rows)
+    assert len(documented) == len(rows)
+    tools = {spec.name for spec in PARAMETERS if spec.name.startswith('tools.')}
+    assert documented.pop('tools.<name>') == 'no' and tools == {'tools.tool1', 'tools.tool2'}
+    assert documented == {spec.name: 'yes' if spec.run_time else 'no'
+                          for spec in PARAMETERS if spec.name not in tools}

@@ -317,7 +317,12 @@ class BridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run the bridge node until Ctrl-C or shutdown."""
+    """
+    Run the bridge node until Ctrl-C or shutdown.
+
+    A bad parameter value ends the process at start with exit code 1 and one line that
+    names it on stderr.
+    """
     rclpy.init(args=args)
     node = None
     try:
@@ -327,6 +332,10 @@ def main(args: list[str] | None = None) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (BridgeError, ValueError) as err:
+        if node is not None:
+            raise
+        raise SystemExit(f'lwr4_bridge: {err}') from None
     finally:
         if node is not None:
             node.destroy_node()

@@ -144,6 +144,13 @@ class BridgeNode(Node):
 
     # -- per-cycle publishing (dispatcher thread) ---------------------------------------
     def _on_snapshot(self, snap: Snapshot) -> None:
+        """
+        Take one snapshot from the loop: the only way the loop's data reaches the topics.
+
+        The loop client calls this for every snapshot, in order, in its dispatcher thread;
+        every ``joint_states_decimation``-th is published by :meth:`_publish_cycle`. The
+        timers read :meth:`LoopClient.latest` instead.
+        """
         self._count += 1
         if self._count % self._decimation or not self.context.ok():
             return

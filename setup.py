@@ -53,7 +53,7 @@ setup(
             'lwr4_move = lwr4_fri_bridge.ros.move_cli:main',
             'lwr4_demo = lwr4_fri_bridge.ros.demo:main',
             'lwr4_record = lwr4_fri_bridge.ros.recorder:main',
-            'lwr4_fri_sim = lwr4_fri_bridge.sim.simulator:main',
+            'lwr4_fri_sim = lwr4_fri_bridge.sim.cli:main',
             'lwr4_fri_remote_demo = lwr4_fri_bridge.fri.remote_demo:main',
         ],
     },

@@ -11,6 +11,7 @@ from lwr4_fri_bridge.fri.handshake import (ECHO_INDEX, FallbackReason, KrlPhase,
 from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket, mirror_joint_position
 from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState, LWR4_LIMITS
 from lwr4_fri_bridge.sim.config import SimulatorConfig
+from lwr4_fri_bridge.sim.faults import FaultConfig
 from lwr4_fri_bridge.sim.krc import (check_command, CommandStatus, KrcCore, POSITION_TOLERANCE_RAD,
                                      SPEED_TOLERANCE_RAD)
 import numpy as np
@@ -317,7 +318,7 @@ def test_foreign_garbage_duplicates_and_unknown_refl_are_counted():
 
 def test_drives_off_powers_down_ignores_commands_then_falls_back():
     """Drives off: power 0, CMD for the KRL reaction time, commands ignored, DRIVES_OFF."""
-    remote = FakeRemote(drives_off_at_s=0.3, drives_on_at_s=0.5)
+    remote = FakeRemote(faults=FaultConfig(drives_off_at_s=0.3, drives_on_at_s=0.5))
     msr = remote.enter_command()
     assert msr.timestamp < 0.3
     target = list(mirror_joint_position(msr))
@@ -345,7 +346,7 @@ def test_drives_off_powers_down_ignores_commands_then_falls_back():
 
 def test_monitor_at_forces_one_fallback():
     """--monitor-at fires in command mode with FORCED_MONITOR, once."""
-    remote = FakeRemote(monitor_at_s=0.2)
+    remote = FakeRemote(faults=FaultConfig(monitor_at_s=0.2))
     remote.enter_command()
     msr = remote.until(lambda m: m.state == FriState.MON)
     assert msr.timestamp >= 0.2

@@ -4,6 +4,6 @@
 
 import sys
 
-from lwr4_fri_bridge.sim.simulator import main
+from lwr4_fri_bridge.sim.cli import main
 
 sys.exit(main())

@@ -3,6 +3,8 @@
 """
 Configuration of the KRC simulator: one dataclass field per command-line option.
 
+The fault options are one nested :class:`~lwr4_fri_bridge.sim.faults.FaultConfig`
+(``SimulatorConfig(faults=FaultConfig(drop_cmd=0.1))``), not copies of its fields.
 :class:`SimulatorConfig` validates itself (``ValueError`` naming the option), so the CLI
 and in-process users get the same checks. Addresses are loopback-only unless
 ``allow_non_loopback`` is set; host names other than ``localhost`` are refused without it
@@ -11,7 +13,7 @@ and in-process users get the same checks. Addresses are loopback-only unless
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field
 import ipaddress
 import math
 import socket
@@ -25,8 +27,6 @@ DEFAULT_BIND = ('127.0.0.1', 0)
 DEFAULT_INITIAL_JOINTS_DEG = (0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0)
 MIN_CYCLE_MS = 1
 MAX_CYCLE_MS = 100
-
-_FAULT_FIELDS = tuple(f.name for f in fields(FaultConfig))
 
 
 def parse_host_port(text: str) -> tuple[str, int]:
@@ -86,18 +86,8 @@ class SimulatorConfig:
     :param duration_s: stop after this long, s (None: until stopped)
     :param initial_joints_deg: start pose, FRI order, deg
     :param quality_hold_s: how long quality must stay >= OK before friStart, s
-    :param drop_msr: fraction of measurements lost
-    :param drop_cmd: fraction of commands lost
-    :param delay_ms: measurement delay, ms
-    :param jitter_ms: measurement delay jitter, +-ms
-    :param duplicate: fraction of measurements delivered twice
-    :param reorder: fraction of measurements delivered after their successor
-    :param monitor_at_s: force a fallback to monitor mode at this time, s
-    :param drives_off_at_s: drives off at this time, s
-    :param drives_on_at_s: drives on again at this time, s
-    :param faults_from_s: network faults start here, s
-    :param faults_until_s: network faults end here, s (None: never)
-    :param seed: seed of the random faults
+    :param faults: the fault injection options (network and KRC faults, their window
+        and seed), validated by :class:`FaultConfig` itself
     :param record_path: write the command/cycle record (.npz) here at exit
     :param summary_path: write the JSON summary here at exit
     :param record: keep the record in memory even without ``record_path``
@@ -111,18 +101,7 @@ class SimulatorConfig:
     duration_s: float | None = None
     initial_joints_deg: tuple[float, ...] = DEFAULT_INITIAL_JOINTS_DEG
     quality_hold_s: float = 0.2
-    drop_msr: float = 0.0
-    drop_cmd: float = 0.0
-    delay_ms: float = 0.0
-    jitter_ms: float = 0.0
-    duplicate: float = 0.0
-    reorder: float = 0.0
-    monitor_at_s: float | None = None
-    drives_off_at_s: float | None = None
-    drives_on_at_s: float | None = None
-    faults_from_s: float = 0.0
-    faults_until_s: float | None = None
-    seed: int = 0
+    faults: FaultConfig = field(default_factory=FaultConfig)
     record_path: str | None = None
     summary_path: str | None = None
     record: bool = False
@@ -150,8 +129,9 @@ class SimulatorConfig:
             raise ValueError(f'--quality-hold-s {self.quality_hold_s} must be >= 0')
         if not 0 <= self.spin_us <= 1000:
             raise ValueError(f'spin_us {self.spin_us} is outside 0..1000')
+        if not isinstance(self.faults, FaultConfig):
+            raise ValueError(f'faults must be a FaultConfig, got {self.faults!r}')
         self._check_joints()
-        _ = self.faults  # building it validates the fault options
 
     def _check_joints(self) -> None:
         q = self.initial_joints_deg
@@ -161,11 +141,6 @@ class SimulatorConfig:
             if not lo - 1e-12 <= math.radians(v) <= hi + 1e-12:
                 raise ValueError(f'--initial-joints-deg: {name} = {v} deg is outside '
                                  f'[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg')
-
-    @property
-    def faults(self) -> FaultConfig:
-        """Return the fault options as a :class:`FaultConfig`."""
-        return FaultConfig(**{name: getattr(self, name) for name in _FAULT_FIELDS})
 
     @property
     def cycle_s(self) -> float:

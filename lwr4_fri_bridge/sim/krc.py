@@ -278,8 +278,9 @@ class KrcCore:
             if violation is not None:
                 self.limit_violations.append((time_s, violation))
         force = False
-        if (self.config.monitor_at_s is not None and not self._monitor_fired
-                and time_s >= self.config.monitor_at_s and program.phase == KrlPhase.COMMAND):
+        monitor_at_s = self.config.faults.monitor_at_s
+        if (monitor_at_s is not None and not self._monitor_fired
+                and time_s >= monitor_at_s and program.phase == KrlPhase.COMMAND):
             force = self._monitor_fired = True
         stats = self._stats
         transition = program.step(ProgramInputs(

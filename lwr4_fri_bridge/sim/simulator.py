@@ -17,31 +17,26 @@ KRC is a dedicated controller) do not count against the remote; how late the sim
 read them is kept apart (``read_delay_us`` in the summary).
 
 Command line and fault options: ``msg_docs/simulator.md``; handshake: ``msg_docs/
-krl_handshake.md``. Run it as ``lwr4_fri_sim`` or ``python -m lwr4_fri_bridge.sim.simulator``.
+krl_handshake.md``. The command line is :mod:`lwr4_fri_bridge.sim.cli` (``lwr4_fri_sim``,
+``python -m lwr4_fri_bridge.sim``).
 """
 
 from __future__ import annotations
 
-import argparse
-import gc
 import json
-import math
 import select
-import signal
 import socket
 import struct
-import sys
 import threading
 import time
 
 from lwr4_fri_bridge.fri import protocol
-from lwr4_fri_bridge.realtime import raise_priority
-from lwr4_fri_bridge.sim.config import DEFAULT_INITIAL_JOINTS_DEG, parse_host_port, SimulatorConfig
+from lwr4_fri_bridge.sim.config import SimulatorConfig
 from lwr4_fri_bridge.sim.faults import FaultInjector, NetworkEmulator
 from lwr4_fri_bridge.sim.krc import KrcCore, SimSnapshot
 from lwr4_fri_bridge.sim.report import Histogram, Recording
 
-__all__ = ['RobotSimulator', 'SimSnapshot', 'SimulatorConfig', 'main']
+__all__ = ['RobotSimulator', 'SimSnapshot', 'SimulatorConfig']
 
 _RX_SIZE = 2048
 #: Linux ``SO_TIMESTAMPNS`` (also the control message type): the kernel's arrival time of
@@ -49,7 +44,6 @@ _RX_SIZE = 2048
 _SO_TIMESTAMPNS = 35
 _TIMESPEC = struct.Struct('@qq')
 _ANCILLARY_SPACE = socket.CMSG_SPACE(_TIMESPEC.size)
-_PROG = 'lwr4_fri_sim'
 
 
 class RobotSimulator:
@@ -357,178 +351,8 @@ def _arrival_ns(ancillary: list[tuple[int, int, bytes]], realtime_offset_ns: int
     return read_ns
 
 
-# -- command line -------------------------------------------------------------------------
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr and exit code 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        """Print ``lwr4_fri_sim: error: message`` and exit with 2."""
-        self.exit(2, f'{self.prog}: error: {message}\n')
-
-
-def _host_port(text: str) -> tuple[str, int]:
-    try:
-        return parse_host_port(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def _fraction(text: str) -> float:
-    value = _finite(text)
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f'{text} is outside 0..1')
-    return value
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f'{text!r} is not finite')
-    return value
-
-
-def _cycle(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
-    if not 1 <= value <= 100:
-        raise argparse.ArgumentTypeError(f'{value} is outside 1..100')
-    return value
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """Return the ``lwr4_fri_sim`` argument parser."""
-    p = _Parser(prog=_PROG, description='Simulated KUKA KRC2lr speaking FRI 1.0 over UDP '
-                '(loopback unless --allow-non-loopback). See msg_docs/simulator.md.')
-    p.add_argument('--remote', type=_host_port, default=('127.0.0.1', 49938),
-                   metavar='HOST:PORT', help='where measurements go (default 127.0.0.1:49938)')
-    p.add_argument('--bind', type=_host_port, default=('127.0.0.1', 0), metavar='HOST:PORT',
-                   help="the KRC's own address (default 127.0.0.1:0, a free port)")
-    p.add_argument('--cycle-ms', type=_cycle, default=1, metavar='N',
-                   help='FRI cycle, integer 1..100 ms (default 1)')
-    p.add_argument('--duration-s', type=_finite, default=None, metavar='S',
-                   help='stop after S seconds (default: until SIGINT/SIGTERM)')
-    p.add_argument('--initial-joints-deg', type=_finite, nargs=7, default=None,
-                   metavar='DEG', help='start pose A1 A2 E1 A3 A4 A5 A6, deg (default '
-                   + ' '.join(f'{v:g}' for v in DEFAULT_INITIAL_JOINTS_DEG) + ')')
-    p.add_argument('--realtime-priority', type=int, default=0, metavar='N',
-                   help='SCHED_FIFO priority 1..99 when permitted, 0 for none (default 0: the '
-                   'simulator spins before each deadline, and a spinning real-time process '
-                   'starves the kernel threads that deliver loopback packets)')
-    p.add_argument('--nice', type=int, default=0, metavar='N',
-                   help='nice value -20..19 when --realtime-priority is 0 (default 0); the '
-                   'benchmarks use -10 so that the planning they do beside the remote does not '
-                   'delay the simulated controller')
-    p.add_argument('--quality-hold-s', type=_finite, default=0.2, metavar='S',
-                   help='quality must stay >= OK this long before friStart (default 0.2)')
-    faults = p.add_argument_group('fault injection')
-    faults.add_argument('--drop-msr', type=_fraction, default=0.0, metavar='F',
-                        help='lose this fraction of measurements')
-    faults.add_argument('--drop-cmd', type=_fraction, default=0.0, metavar='F',
-                        help='lose this fraction of commands (answers)')
-    faults.add_argument('--delay-ms', type=_finite, default=0.0, metavar='D',
-                        help='delay every measurement by D ms')
-    faults.add_argument('--jitter-ms', type=_finite, default=0.0, metavar='J',
-                        help='add uniform +-J ms to that delay')
-    faults.add_argument('--duplicate', type=_fraction, default=0.0, metavar='F',
-                        help='deliver this fraction of measurements twice')
-    faults.add_argument('--reorder', type=_fraction, default=0.0, metavar='F',
-                        help='deliver this fraction of measurements after the next one')
-    faults.add_argument('--faults-from', type=_finite, default=0.0, metavar='S',
-                        help='network faults start at S seconds (default 0)')
-    faults.add_argument('--faults-until', type=_finite, default=None, metavar='S',
-                        help='network faults end at S seconds (default: never)')
-    faults.add_argument('--monitor-at', type=_finite, default=None, metavar='S',
-                        help='force a fallback to monitor mode at S seconds')
-    faults.add_argument('--drives-off-at', type=_finite, default=None, metavar='S',
-                        help='switch the drives off at S seconds')
-    faults.add_argument('--drives-on-at', type=_finite, default=None, metavar='S',
-                        help='switch the drives on again at S seconds')
-    faults.add_argument('--seed', type=int, default=0, metavar='N',
-                        help='seed of the random faults (default 0)')
-    out = p.add_argument_group('output')
-    out.add_argument('--record', default=None, metavar='PATH',
-                     help='at exit, write every command and cycle to this .npz')
-    out.add_argument('--summary', default=None, metavar='PATH',
-                     help='at exit, write the JSON summary here')
-    p.add_argument('--allow-non-loopback', action='store_true',
-                   help='allow --remote/--bind outside 127.0.0.0/8')
-    return p
-
-
-def config_from_args(args: argparse.Namespace) -> SimulatorConfig:
-    """
-    Build the configuration from parsed arguments.
-
-    :param args: the result of :func:`build_parser` ``.parse_args``
-    :raises ValueError: an option is out of range
-    """
-    return SimulatorConfig(
-        remote=args.remote, bind=args.bind, cycle_ms=args.cycle_ms, duration_s=args.duration_s,
-        initial_joints_deg=(tuple(args.initial_joints_deg) if args.initial_joints_deg
-                            else DEFAULT_INITIAL_JOINTS_DEG),
-        quality_hold_s=args.quality_hold_s, drop_msr=args.drop_msr, drop_cmd=args.drop_cmd,
-        delay_ms=args.delay_ms, jitter_ms=args.jitter_ms, duplicate=args.duplicate,
-        reorder=args.reorder, monitor_at_s=args.monitor_at, drives_off_at_s=args.drives_off_at,
-        drives_on_at_s=args.drives_on_at, faults_from_s=args.faults_from,
-        faults_until_s=args.faults_until, seed=args.seed, record_path=args.record,
-        summary_path=args.summary, allow_non_loopback=args.allow_non_loopback)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """
-    Run ``lwr4_fri_sim``; return the exit code (0 ok, 1 runtime failure, 2 bad arguments).
-
-    :param argv: arguments without the program name (default ``sys.argv[1:]``)
-    """
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        config = config_from_args(args)
-    except ValueError as err:
-        parser.error(str(err))
-    try:
-        sim = RobotSimulator(config)
-    except OSError as err:
-        print(f'{_PROG}: error: cannot bind {args.bind[0]}:{args.bind[1]}: '
-              f'{err.strerror or err}', file=sys.stderr)
-        return 1
-    host, port = sim.address
-    if not 0 <= args.realtime_priority <= 99:
-        parser.error(f'--realtime-priority {args.realtime_priority} is outside 0..99')
-    if not -20 <= args.nice <= 19:
-        parser.error(f'--nice {args.nice} is outside -20..19')
-    print(f'{_PROG}: KRC at {host}:{port} -> remote {config.remote[0]}:{config.remote[1]}, '
-          f'cycle {config.cycle_ms} ms, {raise_priority(args.realtime_priority, args.nice)}',
-          file=sys.stderr, flush=True)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: sim.request_stop())
-    # Everything allocated so far lives for the whole run: keep the collector off it.
-    gc.collect()
-    gc.freeze()
-    try:
-        summary = sim.run()
-    except Exception as err:  # noqa: B902 - report any failure as one line
-        print(f'{_PROG}: error: {err}', file=sys.stderr)
-        sim.stop()
-        return 1
-    sim.stop()
-    try:
-        sim.write_outputs()
-    except OSError as err:
-        print(f'{_PROG}: error: cannot write the outputs: {err}', file=sys.stderr)
-        return 1
-    lat = summary['latency_us']
-    print(f"{_PROG}: {summary['cycles_sent']} cycles, {summary['answered']} answered, "
-          f"{summary['missed']} missed, latency median {lat['median']:.0f} us "
-          f"p99 {lat['p99']:.0f} us, {summary['sessions']} command sessions",
-          file=sys.stderr, flush=True)
-    return 0
-
-
 if __name__ == '__main__':
-    sys.exit(main())
+    # The spelling from before the command line had a module of its own (some tests and
+    # the ROS demo still start it so); prefer ``python -m lwr4_fri_bridge.sim``.
+    from lwr4_fri_bridge.sim.cli import main
+    raise SystemExit(main())

@@ -18,11 +18,11 @@ import json
 import os
 from pathlib import Path
 import socket
-import struct
 import subprocess
 import sys
 import time
 
+from lwr4_fri_bridge import SIM_MODULE
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.realtime import CpuWakeLatency
@@ -60,7 +60,7 @@ def start_simulator(port: int, seconds: float, summary: Path, cycle_ms: int = 1,
                     extra: tuple[str, ...] = ()) -> subprocess.Popen:
     """Start the KRC simulator aimed at 127.0.0.1:port for ``seconds``."""
     return subprocess.Popen([
-        sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator',
+        sys.executable, '-m', SIM_MODULE,
         '--remote', f'127.0.0.1:{port}', '--cycle-ms', str(cycle_ms),
         '--duration-s', str(seconds), '--summary', str(summary),
         '--nice', str(SIMULATOR_NICE), *extra])
@@ -83,7 +83,7 @@ def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1) -> dict:
     sim = start_simulator(sock.getsockname()[1], seconds, summary, cycle_ms)
     tx = bytearray(protocol.encode_command(protocol.CommandPacket()))
     rx = bytearray(2048)
-    header = struct.Struct('<4H')
+    pack_header = protocol.HEADER_STRUCT_LE.pack_into
     seq = 0
     sock.settimeout(0.2)
     cpu = CpuMeter(os.getpid())
@@ -95,9 +95,8 @@ def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1) -> dict:
             continue
         if n != protocol.MSR_SIZE:
             continue
-        seq = (seq + 1) & 0xFFFF
-        header.pack_into(tx, 0, seq, rx[0] | rx[1] << 8, protocol.CMD_SIZE,
-                         protocol.DATAGRAM_ID_CMD)
+        seq = protocol.seq_next(seq)
+        pack_header(tx, 0, seq, rx[0] | rx[1] << 8, protocol.CMD_SIZE, protocol.DATAGRAM_ID_CMD)
         sock.sendto(tx, source)
     sock.close()
     result = read_summary(sim, summary)

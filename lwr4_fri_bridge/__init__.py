@@ -10,3 +10,8 @@ One folder per concern, each importing only the ones before it:
 """
 
 __version__ = '0.1.0'
+
+#: ``python -m SIM_MODULE`` runs the KRC simulator (``lwr4_fri_sim``). The one spelling of
+#: that module path for every process that starts a simulator (demos, benchmarks, tests);
+#: it lives here because ``fri/remote_demo`` may not import ``sim``.
+SIM_MODULE = 'lwr4_fri_bridge.sim'

@@ -10,6 +10,7 @@ import struct
 from lwr4_fri_bridge.errors import ProtocolError
 from lwr4_fri_bridge.fri import protocol as p
 from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket, RejectReason
+from lwr4_fri_bridge.robot_types import enum_name, FriControl, FriQuality, FriState
 import pytest
 
 LAYOUT = json.loads((Path(__file__).parent / 'data' / 'fri1_layout.json').read_text())
@@ -198,6 +199,48 @@ def test_sequence_counter_wraps():
     assert p.seq_next(0) == 1
     assert p.seq_next(65534) == 65535
     assert p.seq_next(65535) == 0
+
+
+def test_sequence_step_is_the_forward_distance():
+    """seq_step counts forward modulo 2^16: 1 next, 0 same, past half the range: older."""
+    assert p.seq_step(5, 4) == 1 and p.seq_step(0, 65535) == 1
+    assert p.seq_step(7, 7) == 0
+    assert p.seq_step(3, 5) == 65534 >= p.SEQ_MODULO // 2
+
+
+def test_field_spans_patch_exactly_their_fields():
+    """Each fast-path span packs into the field the table names (decoded back)."""
+    buf = bytearray(p.encode_command(CommandPacket()))
+    p.CMD_JNT_POS.codec.pack_into(buf, p.CMD_JNT_POS.offset, *(0.5,) * 7)
+    p.CMD_FLAGS.codec.pack_into(buf, p.CMD_FLAGS.offset, p.CMD_JNTTRQ)
+    p.CMD_KRL_REAL.codec.pack_into(buf, p.CMD_KRL_REAL.offset, *(0.25,) * 16)
+    p.CMD_KRL_BOOL.codec.pack_into(buf, p.CMD_KRL_BOOL.offset, 0x8001)
+    item = p.CMD_KRL_INT_ITEMS[15]
+    item.codec.pack_into(buf, item.offset, -7)
+    cmd = p.decode_command(buf)
+    assert cmd.jnt_pos == (0.5,) * 7 and cmd.cmd_flags == p.CMD_JNTTRQ
+    assert cmd.krl_real == (0.25,) * 16 and cmd.krl_bool == 0x8001
+    assert cmd.krl_int == (0,) * 15 + (-7,)
+    assert cmd._replace(jnt_pos=CommandPacket().jnt_pos, cmd_flags=p.CMD_JNTPOS,
+                        krl_real=(0.0,) * 16, krl_bool=0, krl_int=(0,) * 16) == CommandPacket()
+    msr = bytearray(p.encode_measurement(MeasurementPacket(state=FriState.CMD, power=0x7F)))
+    assert p.MSR_STATE.codec.unpack_from(msr, p.MSR_STATE.offset) == (FriState.CMD,)
+    assert p.MSR_POWER.codec.unpack_from(msr, p.MSR_POWER.offset) == (0x7F,)
+    with pytest.raises(KeyError):
+        p.field_span(p.CMD_FIELDS, 'cmd.jntPos', 'krl.realData')
+    with pytest.raises(IndexError):
+        p.element_span(p.CMD_FIELDS, 'krl.intData', 16)
+
+
+def test_decoded_state_quality_and_control_are_enums():
+    """Known values decode as enum members; a value outside its enum stays a plain int."""
+    data = p.encode_measurement(MeasurementPacket(state=2, quality=3, control=1))
+    msr = p.decode_measurement(data)
+    assert msr.state is FriState.CMD and msr.quality is FriQuality.PERFECT
+    assert msr.control is FriControl.POSITION
+    odd = p.decode_measurement(p.encode_measurement(MeasurementPacket(state=7, quality=9)))
+    assert type(odd.state) is int and odd.state == 7 and type(odd.quality) is int
+    assert enum_name(FriState, msr.state) == 'CMD' and enum_name(FriQuality, odd.quality) == '9'
 
 
 def test_mirror_rule():

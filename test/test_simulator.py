@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import signal
@@ -12,6 +13,7 @@ import subprocess
 import sys
 import time
 
+from lwr4_fri_bridge import SIM_MODULE
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.fri.handshake import (FallbackReason, KrlPhase, PHASE_INDEX, REASON_INDEX,
@@ -22,7 +24,7 @@ from lwr4_fri_bridge.sim.simulator import RobotSimulator, SimulatorConfig
 import numpy as np
 import pytest
 
-SIM = [sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator']
+SIM = [sys.executable, '-m', SIM_MODULE]
 START_TIMEOUT_S = 20.0  # interpreter and numpy start-up on a loaded machine
 RECV_TIMEOUT_S = 1.0
 PHASE_TIMEOUT_S = 5.0
@@ -441,6 +443,13 @@ def test_invalid_arguments_exit_2_with_one_clear_line(args, message):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith('lwr4_fri_sim: error: ') and message in lines[0], lines[0]
+
+
+def test_the_sim_module_constant_runs_the_simulator():
+    """SIM_MODULE names the package that ``python -m`` runs as lwr4_fri_sim."""
+    assert importlib.util.find_spec(SIM_MODULE + '.__main__') is not None
+    result = subprocess.run(SIM + ['--help'], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and result.stdout.startswith('usage: lwr4_fri_sim'), result
 
 
 def test_in_process_simulator_api(endpoint):

@@ -19,7 +19,8 @@ other source address or port are foreign too, until that KRC has been silent for
 :class:`~lwr4_fri_bridge.errors.EndpointError`.
 
 The answer path writes only the header, the joint command and the KRL user data into one
-preallocated buffer, so a cycle allocates almost nothing.
+preallocated buffer, so a cycle allocates almost nothing; where those fields sit and how
+they pack comes from :mod:`~lwr4_fri_bridge.fri.protocol` (its :class:`FieldSpan` s).
 """
 
 from __future__ import annotations
@@ -28,30 +29,27 @@ from dataclasses import dataclass, field
 import enum
 import math
 import socket
-import struct
 import time
 
 from lwr4_fri_bridge.errors import EndpointError, ProtocolError
 from lwr4_fri_bridge.fri import protocol
-from lwr4_fri_bridge.fri.protocol import MeasurementPacket, RejectReason
+from lwr4_fri_bridge.fri.protocol import MeasurementPacket, RejectReason, seq_next, seq_step
+from lwr4_fri_bridge.robot_types import FriState
 
 DEFAULT_PORT = 49938
 _RX_BUFFER_SIZE = 4096
 _HALF_RANGE = protocol.SEQ_MODULO // 2
 _RESYNC_AFTER_STALE = 8
 
-_HEADER_LE = struct.Struct('<4H')
-_JNT_POS_LE = struct.Struct('<7f')
-_KRL_LE = struct.Struct('<16f16iHH')
-_FLAGS_LE = struct.Struct('<I')
-_OFFSETS = protocol.field_offsets(protocol.CMD_FIELDS)
-_JNT_POS_OFFSET = _OFFSETS['cmd.jntPos'][0]
-_KRL_OFFSET = _OFFSETS['krl.realData'][0]
-_FLAGS_OFFSET = _OFFSETS['cmd.cmdFlags'][0]
-_U16_LE = struct.Struct('<H')
-_MSR_OFFSETS = protocol.field_offsets(protocol.MSR_FIELDS)
-_STATE_OFFSET = _MSR_OFFSETS['intf.state'][0]
-_POWER_OFFSET = _MSR_OFFSETS['robot.power'][0]
+# The fast path's codecs, bound once (the header is at offset 0 of both datagrams).
+_pack_header = protocol.HEADER_STRUCT_LE.pack_into
+_unpack_header = protocol.HEADER_STRUCT_LE.unpack_from
+_JNT_POS_OFFSET = protocol.CMD_JNT_POS.offset
+_pack_jnt_pos = protocol.CMD_JNT_POS.codec.pack_into
+_STATE_OFFSET = protocol.MSR_STATE.offset
+_unpack_state = protocol.MSR_STATE.codec.unpack_from
+_POWER_OFFSET = protocol.MSR_POWER.offset
+_unpack_power = protocol.MSR_POWER.codec.unpack_from
 
 
 class SeqEvent(enum.Enum):
@@ -97,7 +95,7 @@ class SequenceTracker:
         if last is None:
             self._last = seq
             return SeqEvent.FIRST, 0
-        step = (seq - last) & 0xFFFF
+        step = seq_step(seq, last)
         if step == 0:
             return SeqEvent.DUPLICATE, 0
         if step < _HALF_RANGE:
@@ -215,29 +213,28 @@ class FriEndpoint:
         :param reals: 16 values for ``$FRI_FRM_REA[1..16]``
         :param bools: bitfield for ``$FRI_FRM_BOOL[1..16]`` (bit k-1 = index k)
         """
-        values = list(_KRL_LE.unpack_from(self._tx, _KRL_OFFSET))
         if reals is not None:
             _check_len('reals', reals, protocol.USER_SIZE)
-            values[0:16] = reals
         if ints is not None:
             _check_len('ints', ints, protocol.USER_SIZE)
-            values[16:32] = ints
-        if bools is not None:
-            if not 0 <= bools <= 0xFFFF:
-                raise ValueError(f'bools bitfield {bools} does not fit 16 bits')
-            values[32] = bools
-        values[33] = 0
-        _KRL_LE.pack_into(self._tx, _KRL_OFFSET, *values)
+        if bools is not None and not 0 <= bools <= 0xFFFF:
+            raise ValueError(f'bools bitfield {bools} does not fit 16 bits')
+        for span, values in ((protocol.CMD_KRL_REAL, reals), (protocol.CMD_KRL_INT, ints),
+                             (protocol.CMD_KRL_BOOL, None if bools is None else (bools,)),
+                             (protocol.CMD_KRL_FILL, (0,))):
+            if values is not None:
+                span.codec.pack_into(self._tx, span.offset, *values)
 
     def set_krl_int(self, index: int, value: int) -> None:
         """Set ``$FRI_FRM_INT[index]`` (KRL index 1..16) for every following command."""
         if not 1 <= index <= protocol.USER_SIZE:
             raise ValueError(f'KRL int index {index} is outside 1..16')
-        struct.pack_into('<i', self._tx, _OFFSETS['krl.intData'][0] + 4 * (index - 1), value)
+        span = protocol.CMD_KRL_INT_ITEMS[index - 1]
+        span.codec.pack_into(self._tx, span.offset, value)
 
     def set_cmd_flags(self, flags: int) -> None:
         """Set ``cmdFlags`` (change it only in monitor mode, as friremote.h requires)."""
-        _FLAGS_LE.pack_into(self._tx, _FLAGS_OFFSET, flags)
+        protocol.CMD_FLAGS.codec.pack_into(self._tx, protocol.CMD_FLAGS.offset, flags)
 
     # -- the exchange ---------------------------------------------------------------
     def recv(self, timeout_s: float | None) -> MeasurementPacket | None:
@@ -286,8 +283,8 @@ class FriEndpoint:
                              f'got {tuple(jnt_pos)!r}')
         if self._last_msr is None:
             return
-        _JNT_POS_LE.pack_into(self._tx, _JNT_POS_OFFSET, *jnt_pos)
-        self._armed_for = (self._last_msr.send_seq_count + 1) & 0xFFFF
+        _pack_jnt_pos(self._tx, _JNT_POS_OFFSET, *jnt_pos)
+        self._armed_for = seq_next(self._last_msr.send_seq_count)
 
     def disarm(self) -> None:
         """Drop a prepared answer."""
@@ -299,14 +296,14 @@ class FriEndpoint:
         rx = self._rx
         if n != protocol.MSR_SIZE or source != self._peer:
             return False
-        seq, _, size, dgram_id = _HEADER_LE.unpack_from(rx)
+        seq, _, size, dgram_id = _unpack_header(rx)
         if (seq != armed_for or size != protocol.MSR_SIZE
                 or dgram_id != protocol.DATAGRAM_ID_MSR
-                or _U16_LE.unpack_from(rx, _STATE_OFFSET)[0] != protocol.STATE_CMD
-                or not _U16_LE.unpack_from(rx, _POWER_OFFSET)[0]):
+                or _unpack_state(rx, _STATE_OFFSET)[0] != FriState.CMD
+                or not _unpack_power(rx, _POWER_OFFSET)[0]):
             return False
-        own = (self._own_seq + 1) & 0xFFFF
-        _HEADER_LE.pack_into(self._tx, 0, own, seq, protocol.CMD_SIZE, protocol.DATAGRAM_ID_CMD)
+        own = seq_next(self._own_seq)
+        _pack_header(self._tx, 0, own, seq, protocol.CMD_SIZE, protocol.DATAGRAM_ID_CMD)
         try:
             self._sock.sendto(self._tx, source)
         except OSError as err:
@@ -369,11 +366,10 @@ class FriEndpoint:
         msr = self._last_msr
         if msr is None or self._peer is None:
             raise EndpointError('no measurement received yet: nothing to answer')
-        seq = (self._own_seq + 1) & 0xFFFF
+        seq = seq_next(self._own_seq)
         tx = self._tx
-        _HEADER_LE.pack_into(tx, 0, seq, msr.send_seq_count, protocol.CMD_SIZE,
-                             protocol.DATAGRAM_ID_CMD)
-        _JNT_POS_LE.pack_into(tx, _JNT_POS_OFFSET, *jnt_pos)
+        _pack_header(tx, 0, seq, msr.send_seq_count, protocol.CMD_SIZE, protocol.DATAGRAM_ID_CMD)
+        _pack_jnt_pos(tx, _JNT_POS_OFFSET, *jnt_pos)
         try:
             self._sock.sendto(tx, self._peer)
         except OSError as err:

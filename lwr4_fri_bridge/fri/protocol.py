@@ -6,8 +6,9 @@ FRI 1.0 datagrams: ``tFriMsrData`` (916 bytes) and ``tFriCmdData`` (376 bytes).
 The layout is the one in ``shared/fri/FRI1_PROTOCOL.md`` and ``fri1_layout.json``:
 little-endian, no implicit padding, every field at the offset gcc computes for KUKA's
 ``friComm.h``. Each datagram is described once, as an ordered table of fields; the
-``struct.Struct`` codecs, the dataclasses' field order and the offsets checked by the
-tests all come from that table.
+``struct.Struct`` codecs, the dataclasses' field order, the offsets checked by the
+tests and the :class:`FieldSpan` codecs of the fast paths (the endpoint patches header,
+joints and KRL data in place; the simulator's measurement writer) all come from that table.
 
 Units on the wire are SI: rad, m, Nm, N, s. Frames are 3x4 row-major ``[R|p]`` with the
 translation at indices 3, 7, 11. The Jacobian rows are X, Y, Z, RZ, RY, RX and wrenches
@@ -26,6 +27,7 @@ import struct
 from typing import NamedTuple
 
 from lwr4_fri_bridge.errors import ProtocolError
+from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState
 
 MSR_SIZE = 916
 CMD_SIZE = 376
@@ -48,9 +50,6 @@ CMD_CARTDAMP = 0x2000
 
 #: Drive power with all seven drives on (one bit per drive, A1 = bit 0).
 POWER_ALL_ON = 0x7F
-
-# FRI state values on the wire (mirrors lwr4_fri_bridge.robot_types.FriState).
-STATE_CMD = 2
 
 
 class Field(NamedTuple):
@@ -150,11 +149,68 @@ def field_offsets(table: tuple[Field, ...]) -> dict[str, tuple[int, int]]:
 MSR_STRUCT_LE = _struct_for(MSR_FIELDS)
 #: Little-endian codec of the whole command datagram.
 CMD_STRUCT_LE = _struct_for(CMD_FIELDS)
-#: The header alone, for a cheap first look at any datagram.
-HEADER_STRUCT_LE = struct.Struct('<4H')
+#: The header alone (the same in both datagrams), for a cheap first look at any datagram.
+HEADER_STRUCT_LE = _struct_for(_HEADER_FIELDS)
 
 assert MSR_STRUCT_LE.size == MSR_SIZE, MSR_STRUCT_LE.size
 assert CMD_STRUCT_LE.size == CMD_SIZE, CMD_STRUCT_LE.size
+assert HEADER_STRUCT_LE.size == HEADER_SIZE, HEADER_STRUCT_LE.size
+
+
+class FieldSpan(NamedTuple):
+    """A run of consecutive fields of one datagram: its byte offset and its codec."""
+
+    offset: int
+    codec: struct.Struct
+
+
+def field_span(table: tuple[Field, ...], first: str, last: str | None = None) -> FieldSpan:
+    """
+    Return the offset and codec of the fields ``first`` .. ``last`` (inclusive) of a table.
+
+    :param table: ``MSR_FIELDS`` or ``CMD_FIELDS``
+    :param first: spec name of the first field, e.g. ``'cmd.jntPos'``
+    :param last: spec name of the last field (default: ``first`` alone)
+    :raises KeyError: a name is not in the table, or ``last`` comes before ``first``
+    """
+    names = [f.spec_name for f in table]
+    last = last or first
+    if first not in names or last not in names or names.index(last) < names.index(first):
+        raise KeyError(f'no run of fields {first!r}..{last!r} in the table')
+    i, j = names.index(first), names.index(last)
+    return FieldSpan(field_offsets(table)[first][0], _struct_for(table[i:j + 1]))
+
+
+def element_span(table: tuple[Field, ...], name: str, index: int) -> FieldSpan:
+    """
+    Return the offset and codec of element ``index`` (0-based) of the array field ``name``.
+
+    :raises KeyError: no such field
+    :raises IndexError: ``index`` is outside the array
+    """
+    field = next((f for f in table if f.spec_name == name), None)
+    if field is None:
+        raise KeyError(f'no field {name!r} in the table')
+    if not 0 <= index < field.count:
+        raise IndexError(f'{name} has {field.count} elements, not {index + 1}')
+    codec = struct.Struct('<' + field.code)
+    return FieldSpan(field_offsets(table)[name][0] + index * codec.size, codec)
+
+
+#: The command's KRL user data: ``realData[16]``, ``intData[16]``, ``boolData``, ``fill``.
+CMD_KRL_REAL = field_span(CMD_FIELDS, 'krl.realData')
+CMD_KRL_INT = field_span(CMD_FIELDS, 'krl.intData')
+CMD_KRL_BOOL = field_span(CMD_FIELDS, 'krl.boolData')
+CMD_KRL_FILL = field_span(CMD_FIELDS, 'krl.fill')
+#: ``$FRI_FRM_INT[k]`` alone is ``CMD_KRL_INT_ITEMS[k - 1]``.
+CMD_KRL_INT_ITEMS = tuple(element_span(CMD_FIELDS, 'krl.intData', i) for i in range(USER_SIZE))
+#: The command's ``cmdFlags``.
+CMD_FLAGS = field_span(CMD_FIELDS, 'cmd.cmdFlags')
+#: The command's ``jntPos[7]``.
+CMD_JNT_POS = field_span(CMD_FIELDS, 'cmd.jntPos')
+#: The measurement's ``intf.state`` and ``robot.power``.
+MSR_STATE = field_span(MSR_FIELDS, 'intf.state')
+MSR_POWER = field_span(MSR_FIELDS, 'robot.power')
 
 
 def _slices(table: tuple[Field, ...]) -> tuple[tuple[int, int, bool], ...]:
@@ -186,7 +242,10 @@ class MeasurementPacket(NamedTuple):
 
     An immutable NamedTuple (cheap to build every cycle). Attribute names are the spec's
     in snake_case; arrays are tuples of Python floats (float32 values widened). Joint
-    arrays are in FRI order A1, A2, E1, A3, A4, A5, A6.
+    arrays are in FRI order A1, A2, E1, A3, A4, A5, A6. ``state``, ``quality`` and
+    ``control`` are decoded as :class:`FriState`, :class:`FriQuality` and
+    :class:`FriControl`; a value outside its enum (no KRC sends one) stays the plain int,
+    so name them with :func:`lwr4_fri_bridge.robot_types.enum_name`.
     """
 
     send_seq_count: int = 0
@@ -198,8 +257,8 @@ class MeasurementPacket(NamedTuple):
     krl_bool: int = 0
     krl_fill: int = 0
     timestamp: float = 0.0
-    state: int = 0
-    quality: int = 0
+    state: FriState | int = FriState.OFF
+    quality: FriQuality | int = FriQuality.UNACCEPTABLE
     desired_msr_sample_time: float = 0.0
     desired_cmd_sample_time: float = 0.0
     safety_limits: float = 0.0
@@ -209,7 +268,7 @@ class MeasurementPacket(NamedTuple):
     miss_rate: float = 0.0
     miss_counter: int = 0
     power: int = 0
-    control: int = 0
+    control: FriControl | int = FriControl.OTHER
     error: int = 0
     warning: int = 0
     temperature: tuple[float, ...] = _zeros(N_JNT)
@@ -276,6 +335,12 @@ def _grouper(table: tuple[Field, ...]) -> operator.itemgetter:
 _MSR_GROUP = _grouper(MSR_FIELDS)
 _CMD_GROUP = _grouper(CMD_FIELDS)
 _new_tuple = tuple.__new__
+_MSR_INDEX = {name: i for i, name in enumerate(MeasurementPacket._fields)}
+# (packet index, value -> member) of each enum field: decoding looks members up in a dict,
+# which costs a fraction of calling the enum.
+_MSR_ENUMS = tuple((_MSR_INDEX[attr], {int(member): member for member in kind})
+                   for attr, kind in (('state', FriState), ('quality', FriQuality),
+                                      ('control', FriControl)))
 
 
 def _flatten(packet: object, table: tuple[Field, ...]) -> list:
@@ -314,7 +379,11 @@ def decode_measurement(data: bytes | bytearray | memoryview) -> MeasurementPacke
         disagrees, or non-finite joint values (``reason`` is a :class:`RejectReason`)
     """
     _check_header(data, MSR_SIZE, DATAGRAM_ID_MSR)
-    packet = _new_tuple(MeasurementPacket, _MSR_GROUP(MSR_STRUCT_LE.unpack_from(data)))
+    items = list(_MSR_GROUP(MSR_STRUCT_LE.unpack_from(data)))
+    for index, members in _MSR_ENUMS:
+        value = items[index]
+        items[index] = members.get(value, value)
+    packet = _new_tuple(MeasurementPacket, items)
     # The sum of floats is finite only if every term is: one cheap check for NaN/inf.
     if not math.isfinite(sum(packet.msr_jnt_pos) + sum(packet.cmd_jnt_pos)
                          + sum(packet.cmd_jnt_pos_fri_offset)):
@@ -356,6 +425,16 @@ def seq_next(seq: int) -> int:
     return (seq + 1) & 0xFFFF
 
 
+def seq_step(seq: int, last: int) -> int:
+    """
+    Return how far the uint16 counter moved from ``last`` to ``seq``, 0..65535.
+
+    1 is the next packet; 0 the same one again; ``SEQ_MODULO // 2`` and more an older
+    packet arriving late (the counter cannot move that far forward between two packets).
+    """
+    return (seq - last) & 0xFFFF
+
+
 def mirror_joint_position(msr: MeasurementPacket) -> tuple[float, ...]:
     """
     Return the KRC's current total joint command, ``cmdJntPos + cmdJntPosFriOffset``.
@@ -368,4 +447,4 @@ def mirror_joint_position(msr: MeasurementPacket) -> tuple[float, ...]:
 
 def must_mirror(msr: MeasurementPacket) -> bool:
     """Return True when the KRC ignores commands: not in command mode, or drives off."""
-    return msr.state != STATE_CMD or msr.power == 0
+    return msr.state != FriState.CMD or msr.power == 0

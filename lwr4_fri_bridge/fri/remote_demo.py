@@ -17,17 +17,12 @@ import subprocess
 import sys
 import time
 
+from lwr4_fri_bridge import SIM_MODULE
 from lwr4_fri_bridge.fri import handshake
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint
+from lwr4_fri_bridge.fri.handshake import FallbackReason, KrlPhase
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
-from lwr4_fri_bridge.robot_types import FriQuality, FriState
-
-
-def _phase_name(value: int) -> str:
-    try:
-        return handshake.KrlPhase(value).name
-    except ValueError:
-        return str(value)
+from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState
 
 
 class _Printer:
@@ -41,9 +36,11 @@ class _Printer:
         now = (msr.state, msr.quality, msr.krl_int[handshake.PHASE_INDEX - 1])
         if now != self._last:
             reason = msr.krl_int[handshake.REASON_INDEX - 1]
-            print(f'{time.monotonic() - self._start_s:7.3f} s  state {FriState(msr.state).name:3s}'
-                  f'  quality {FriQuality(msr.quality).name:12s}  KRL phase {_phase_name(now[2])}'
-                  + (f' (reason {handshake.FallbackReason(reason).name})' if reason else ''),
+            print(f'{time.monotonic() - self._start_s:7.3f} s'
+                  f'  state {enum_name(FriState, msr.state):3s}'
+                  f'  quality {enum_name(FriQuality, msr.quality):12s}'
+                  f'  KRL phase {enum_name(KrlPhase, now[2])}'
+                  + (f' (reason {enum_name(FallbackReason, reason)})' if reason else ''),
                   flush=True)
             self._last = now
 
@@ -59,7 +56,7 @@ def run(cycle_ms: int, move_deg: float, move_s: float, timeout_s: float) -> int:
     """
     endpoint = FriEndpoint('127.0.0.1', 0)
     port = endpoint.address[1]
-    sim = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator',
+    sim = subprocess.Popen([sys.executable, '-m', SIM_MODULE,
                             '--remote', f'127.0.0.1:{port}', '--cycle-ms', str(cycle_ms)])
     printer = _Printer(time.monotonic())
     print(f'simulator pid {sim.pid} streaming to 127.0.0.1:{port} every {cycle_ms} ms',

@@ -227,7 +227,7 @@ class KrcCore:
     def _classify(self, t_ns: int, cmd: CommandPacket) -> CommandStatus:
         last = self._last_cmd_seq
         if last is not None:
-            step = (cmd.send_seq_count - last) & 0xFFFF
+            step = protocol.seq_step(cmd.send_seq_count, last)
             if step == 0:
                 return CommandStatus.DUPLICATE
             if step >= _HALF_RANGE:
@@ -248,7 +248,8 @@ class KrcCore:
             self._answer = cmd
             self._answer_latency_s = max(0.0, (t_ns - sent_ns) * 1e-9)
             return CommandStatus.IN_TIME
-        if 0 < (seq - cmd.refl_seq_count) & 0xFFFF <= min(_LATE_WINDOW, self.counters['cycles']):
+        behind = protocol.seq_step(seq, cmd.refl_seq_count)
+        if 0 < behind <= min(_LATE_WINDOW, self.counters['cycles']):
             self.counters['late'] += 1
             return CommandStatus.LATE
         return CommandStatus.UNKNOWN_REFL
@@ -377,7 +378,7 @@ class KrcCore:
             base, offset = q_cmd, (0.0,) * protocol.N_JNT
             base_pose = self._cart(base)
             cart_offset = _IDENTITY_ROWS
-        self._seq = seq = (self._seq + 1) & 0xFFFF
+        self._seq = seq = protocol.seq_next(self._seq)
         link = stats.snapshot()
         to_int = [0] * protocol.USER_SIZE
         to_int[handshake.PHASE_INDEX - 1] = program.phase
@@ -389,9 +390,9 @@ class KrcCore:
         packet = MeasurementPacket(
             seq, self._last_cmd_seq or 0, protocol.MSR_SIZE, protocol.DATAGRAM_ID_MSR,
             tuple(to_real), tuple(to_int), self._frm_bool & _ECHO_BIT, 0,
-            time_s, int(state), int(link.quality), dt, dt, 1.0,
+            time_s, state, link.quality, dt, dt, 1.0,
             link.answer_rate, link.latency_s, link.jitter_s, link.miss_rate,
-            link.miss_counter & 0xFFFFFFFF, self._power, int(FriControl.POSITION), 0, 0,
+            link.miss_counter & 0xFFFFFFFF, self._power, FriControl.POSITION, 0, 0,
             data.temperature, data.msr_jnt_pos, data.msr_cart_pos, base, offset,
             base_pose, cart_offset, data.msr_jnt_trq, (0.0,) * 7, (0.0,) * 6,
             data.jacobian, data.mass_matrix, data.gravity)

@@ -420,6 +420,88 @@ def test_signals_end_cleanly_with_summary_and_record(endpoint, launch, tmp_path,
         assert float(rec['cycle_s']) == 0.002
 
 
+#: Repetitions of each two-signal stop. Before the handler only set a flag, 1 in 10 to 1 in
+#: 20 of these stops hung (measured); a third variant, a burst, hung 3 in 10.
+SIGNAL_RUNS = 20
+#: Simulators started and stopped at once (their start-up is the slow part of the test).
+SIGNAL_BATCH = 10
+
+
+def _busy_wait_ns(ns: int) -> None:
+    until = time.perf_counter_ns() + ns
+    while time.perf_counter_ns() < until:
+        pass
+
+
+def _signal_pair(first: int, second: int):
+    """Return a sender of two signals whose gap sweeps 0..95 us over the runs."""
+    def send(proc: subprocess.Popen, run: int) -> None:
+        proc.send_signal(first)
+        _busy_wait_ns((run % 20) * 5_000)  # the race: the second one inside the first's handler
+        proc.send_signal(second)
+    return send
+
+
+def _signal_burst(proc: subprocess.Popen, run: int) -> None:
+    """Alternate SIGTERM and SIGINT for 2 ms (they do not merge: a handler interrupts another)."""
+    until = time.perf_counter_ns() + 2_000_000
+    k = 0
+    while time.perf_counter_ns() < until and proc.poll() is None:
+        proc.send_signal(signal.SIGINT if k % 2 else signal.SIGTERM)
+        k += 1
+        _busy_wait_ns(20_000)
+
+
+def _stop_with_signals(tmp_path, send, runs: int = SIGNAL_RUNS, batch: int = SIGNAL_BATCH):
+    """Start ``runs`` simulators, ``batch`` at a time; stop each with ``send(proc, run)``."""
+    for start in range(0, runs, batch):
+        procs = []
+        try:
+            for k in range(start, min(runs, start + batch)):
+                sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                sink.bind(('127.0.0.1', 0))
+                sink.settimeout(START_TIMEOUT_S)
+                summary, record = tmp_path / f'summary{k}.json', tmp_path / f'record{k}.npz'
+                proc = subprocess.Popen(
+                    SIM + ['--remote', f'127.0.0.1:{sink.getsockname()[1]}', '--cycle-ms', '2',
+                           '--summary', str(summary), '--record', str(record)],
+                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                procs.append((k, proc, sink, summary, record))
+            for _, _, sink, _, _ in procs:
+                sink.recv(2048)  # streaming, so the signal handlers are installed
+            for k, proc, _, _, _ in procs:
+                send(proc, k)
+            for k, proc, _, summary, record in procs:
+                try:
+                    _, err = proc.communicate(timeout=20)
+                except subprocess.TimeoutExpired:
+                    pytest.fail(f'run {k}: the simulator hung on its stop signals')
+                assert proc.returncode == 0, f'run {k}: exit {proc.returncode}: {err}'
+                with open(summary, encoding='utf-8') as f:
+                    assert json.load(f)['transitions'][-1]['phase'] == 'CLOSING'
+                with np.load(record) as rec:
+                    assert len(rec['cycle_seq']) > 0
+        finally:
+            for _, proc, sink, _, _ in procs:
+                sink.close()
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait(timeout=10)
+
+
+@pytest.mark.parametrize('first, second', [(signal.SIGINT, signal.SIGINT),
+                                           (signal.SIGTERM, signal.SIGINT)],
+                         ids=['SIGINT+SIGINT', 'SIGTERM+SIGINT'])
+def test_two_signals_at_once_end_cleanly_with_summary_and_record(tmp_path, first, second):
+    """A Ctrl-C plus a wrapper forwarding it: no deadlock, exit 0, both files written."""
+    _stop_with_signals(tmp_path, _signal_pair(first, second))
+
+
+def test_a_burst_of_stop_signals_ends_cleanly_with_summary_and_record(tmp_path):
+    """Stop signals arriving while the handler and the shutdown run: still a clean exit."""
+    _stop_with_signals(tmp_path, _signal_burst, runs=SIGNAL_BATCH)
+
+
 @pytest.mark.parametrize('args, message', [
     (['--cycle-ms', '0'], '--cycle-ms'),
     (['--cycle-ms', '101'], '--cycle-ms'),

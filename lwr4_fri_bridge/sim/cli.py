@@ -24,6 +24,8 @@ from lwr4_fri_bridge.sim.faults import FaultConfig
 from lwr4_fri_bridge.sim.simulator import RobotSimulator
 
 _PROG = 'lwr4_fri_sim'
+#: SIGINT and SIGTERM ask the run loop to stop (the handler only sets a flag).
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -175,8 +177,20 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{_PROG}: KRC at {host}:{port} -> remote {config.remote[0]}:{config.remote[1]}, '
           f'cycle {config.cycle_ms} ms, {raise_priority(args.realtime_priority, args.nice)}',
           file=sys.stderr, flush=True)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: sim.request_stop())
+    for signum in _STOP_SIGNALS:
+        signal.signal(signum, lambda *_: sim.request_stop())  # sets a flag, nothing more
+    try:
+        return _run(sim)
+    finally:
+        # The stop is under way: another stop signal while the process exits (a Ctrl-C
+        # plus a wrapper forwarding it) must not kill it once the interpreter has put the
+        # default handlers back during its shutdown.
+        for signum in _STOP_SIGNALS:
+            signal.signal(signum, signal.SIG_IGN)
+
+
+def _run(sim: RobotSimulator) -> int:
+    """Run until stopped, write the outputs, print the summary line; return the exit code."""
     # Everything allocated so far lives for the whole run: keep the collector off it.
     gc.collect()
     gc.freeze()

@@ -74,7 +74,9 @@ class RobotSimulator:
         self._rx_buffers = [self._rx]
         self._rx_view = memoryview(self._rx)
         self._lock = threading.Lock()
-        self._stop = threading.Event()
+        # A plain flag, not an Event: request_stop() runs in signal handlers, which must
+        # not take a lock (a second signal inside Event.set() would wait on it forever).
+        self._stop_requested = False
         self._done = threading.Event()
         self._thread: threading.Thread | None = None
         self._ran = False
@@ -127,12 +129,17 @@ class RobotSimulator:
         return self.summary()
 
     def request_stop(self) -> None:
-        """Ask the loop to finish its cycle, send the CLOSING measurement and end."""
-        self._stop.set()
+        """
+        Ask the loop to finish its cycle, send the CLOSING measurement and end.
+
+        Only sets a flag that the loop reads while it waits and once per cycle (no lock, no
+        I/O), so it is safe in a signal handler, even one that interrupts itself.
+        """
+        self._stop_requested = True
 
     def stop(self, timeout_s: float = 5.0) -> None:
         """Stop the loop, wait for it and close the socket; never raises."""
-        self._stop.set()
+        self._stop_requested = True
         if self._thread is not None:
             self._thread.join(timeout_s)
         try:
@@ -183,7 +190,7 @@ class RobotSimulator:
         next_ns = t0
         encode = protocol.encode_measurement
         perf_ns = time.perf_counter_ns
-        while not self._stop.is_set() and (end_ns is None or next_ns < end_ns):
+        while not self._stop_requested and (end_ns is None or next_ns < end_ns):
             self._wait_until(next_ns)
             self._drain()  # an answer that arrived in time counts, however late we woke
             now = perf_ns()
@@ -229,7 +236,7 @@ class RobotSimulator:
             if due is not None and due <= now:
                 self._send_due(now)
                 due = network.next_due_ns()
-            if now >= deadline_ns:
+            if now >= deadline_ns or self._stop_requested:
                 return
             wake = deadline_ns if due is None or due > deadline_ns else due
             remaining = wake - now

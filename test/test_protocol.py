@@ -188,6 +188,23 @@ def test_non_finite_joint_values_are_rejected():
         assert info.value.reason is RejectReason.NON_FINITE
 
 
+def test_measurement_writer_writes_what_encode_measurement_does():
+    """The reused-buffer writer repacks changed fields only, yet gives the same bytes."""
+    writer = p.MeasurementWriter()
+    pose = (0.5,) * 12
+    packets = [MeasurementPacket(send_seq_count=1, msr_cart_pos=pose, timestamp=0.001),
+               MeasurementPacket(send_seq_count=2, msr_cart_pos=pose, timestamp=0.002,
+                                 krl_int=(30,) + (0,) * 15, state=FriState.CMD),
+               MeasurementPacket(send_seq_count=3, msr_cart_pos=(0.25,) * 12,
+                                 jacobian=(1.0,) * 42, miss_counter=7),
+               MeasurementPacket(send_seq_count=4, msr_jnt_pos=[0.125] * 7)]
+    for packet in packets:
+        assert bytes(writer.write(packet)) == p.encode_measurement(packet)
+    assert writer.write(packets[0]) is writer.buffer
+    with pytest.raises(ValueError, match='data.gravity needs 7 values'):
+        writer.write(MeasurementPacket(gravity=(0.0,) * 6))
+
+
 def test_encode_rejects_wrong_array_length():
     """Encoding a command with six joints is an error that names the field."""
     with pytest.raises(ValueError, match='cmd.jntPos needs 7 values'):

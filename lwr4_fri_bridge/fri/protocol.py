@@ -398,6 +398,54 @@ def encode_measurement(packet: MeasurementPacket) -> bytes:
     return MSR_STRUCT_LE.pack(*_flatten(packet, MSR_FIELDS))
 
 
+class MeasurementWriter:
+    """
+    Encode measurements into one reused 916-byte buffer, repacking only what changed.
+
+    The fast path of a KRC (the simulator) that sends a measurement every millisecond:
+    the header and the run of scalars from ``krl.boolData`` to ``robot.warning`` are packed
+    every time; each array field only when the packet holds a different object than the one
+    written last (a KRC core hands the same tuple on while a value stands still, so a cycle
+    at rest packs little). Arrays must be tuples for that (any other sequence is packed every
+    time). The bytes are those of :func:`encode_measurement`.
+    """
+
+    def __init__(self) -> None:
+        """Start with a zeroed buffer (the first :meth:`write` packs every field)."""
+        self.buffer = bytearray(MSR_SIZE)
+        offsets = field_offsets(MSR_FIELDS)
+        self._last: list[object] = [None] * len(MSR_FIELDS)
+        self._arrays = tuple((i, offsets[f.spec_name][0], _struct_for((f,)).pack_into, f)
+                             for i, f in enumerate(MSR_FIELDS) if f.count > 1)
+        scalars = [i for i, f in enumerate(MSR_FIELDS) if f.count == 1]
+        # Two runs of scalars: the header (fields 0-3) and krl.boolData .. robot.warning.
+        self._tail = slice(scalars[4], scalars[-1] + 1)
+        assert scalars == list(range(4)) + list(range(self._tail.start, self._tail.stop))
+        self._tail_offset = offsets[MSR_FIELDS[self._tail.start].spec_name][0]
+        self._pack_tail = _struct_for(MSR_FIELDS[self._tail]).pack_into
+
+    def write(self, packet: MeasurementPacket) -> bytearray:
+        """
+        Encode ``packet`` into :attr:`buffer` and return the buffer (valid until the next call).
+
+        :raises ValueError: an array field has the wrong length (named in the message)
+        """
+        buf, last = self.buffer, self._last
+        for index, offset, pack, f in self._arrays:
+            value = packet[index]
+            if value is not last[index]:
+                try:
+                    pack(buf, offset, *value)
+                except struct.error as err:
+                    raise ValueError(f'{f.spec_name} needs {f.count} values, got {len(value)}'
+                                     if len(value) != f.count else f'{f.spec_name}: {err}'
+                                     ) from None
+                last[index] = value if type(value) is tuple else None
+        HEADER_STRUCT_LE.pack_into(buf, 0, packet[0], packet[1], packet[2], packet[3])
+        self._pack_tail(buf, self._tail_offset, *packet[self._tail])
+        return buf
+
+
 def decode_command(data: bytes | bytearray | memoryview) -> CommandPacket:
     """
     Decode one command datagram (remote -> KRC).

@@ -102,6 +102,13 @@ class FaultInjector:
         self._rng = {kind: random.Random(f'{config.seed}/{kind}')
                      for kind in ('drop_msr', 'drop_cmd', 'delay', 'duplicate', 'reorder')}
 
+    @property
+    def network_faults(self) -> bool:
+        """Return True if any fault acts on the measurements' way to the remote."""
+        c = self.config
+        return (c.drop_msr > 0.0 or c.delay_ms > 0.0 or c.jitter_ms > 0.0
+                or c.duplicate > 0.0 or c.reorder > 0.0)
+
     def network_active(self, time_s: float) -> bool:
         """Return True inside the network-fault window."""
         c = self.config
@@ -158,6 +165,9 @@ class NetworkEmulator:
     def __init__(self, injector: FaultInjector) -> None:
         """Start with nothing in flight."""
         self._faults = injector
+        #: True when no measurement fault is configured: the network delivers each datagram
+        #: at once, in order, so a sender may skip :meth:`submit` and send it directly.
+        self.transparent = not injector.network_faults
         self._heap: list[tuple[int, int, bytes]] = []
         self._order = 0
         self._held: bytes | None = None

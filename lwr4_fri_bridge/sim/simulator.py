@@ -188,21 +188,26 @@ class RobotSimulator:
             core.start(t0)
         end_ns = None if duration_s is None else t0 + int(duration_s * 1e9)
         next_ns = t0
-        encode = protocol.encode_measurement
+        write = protocol.MeasurementWriter().write  # one reused buffer, changed fields only
+        direct = network.transparent  # no network faults: send at once, no queue, no copy
         perf_ns = time.perf_counter_ns
         while not self._stop_requested and (end_ns is None or next_ns < end_ns):
             self._wait_until(next_ns)
             self._drain()  # an answer that arrived in time counts, however late we woke
             now = perf_ns()
-            self.wake_lateness.add((now - next_ns) * 1e-9)
             with self._lock:
                 packet = core.step(now)
-                data = encode(packet)
+                data = write(packet)
                 sent = perf_ns()
                 core.mark_sent(sent)
-            network.submit(sent, packet.timestamp, data)
-            self._send_due(sent)
+            if direct:
+                self._sendto(data)
+            else:
+                network.submit(sent, packet.timestamp, bytes(data))
+                self._send_due(sent)
+            # The cost is the wake-up to the send; the bookkeeping comes after it.
             self.cycle_cost.add((perf_ns() - now) * 1e-9)
+            self.wake_lateness.add((now - next_ns) * 1e-9)
             if core.closed:
                 break
             next_ns += period_ns
@@ -217,7 +222,7 @@ class RobotSimulator:
         with self._lock:
             if not core.closed:
                 packet = core.close(now)
-                data = encode(packet)
+                data = protocol.encode_measurement(packet)
             else:
                 data = None
         for datagram in network.flush():
@@ -255,7 +260,7 @@ class RobotSimulator:
         sock, core, buffers, view = self._sock, self._core, self._rx_buffers, self._rx_view
         injector = self._injector
         perf_ns = time.perf_counter_ns
-        realtime_offset_ns = time.time_ns() - perf_ns()
+        realtime_offset_ns = None  # taken at the first datagram (the spin mostly finds none)
         while True:
             try:
                 n, ancillary, _, source = sock.recvmsg_into(buffers, _ANCILLARY_SPACE)
@@ -266,6 +271,8 @@ class RobotSimulator:
                 self.loop_counters['receive_errors'] += 1
                 return
             read_ns = perf_ns()
+            if realtime_offset_ns is None:
+                realtime_offset_ns = time.time_ns() - read_ns
             now = _arrival_ns(ancillary, realtime_offset_ns, read_ns)
             self.read_delay.add((read_ns - now) * 1e-9)
             if (source[0], source[1]) == self._remote and injector.drop_command(
@@ -288,7 +295,8 @@ class RobotSimulator:
     # -- results ---------------------------------------------------------------------
     def snapshot(self) -> SimSnapshot | None:
         """Return the KRC's state after the last cycle (thread-safe; None before it)."""
-        return self._core.snapshot()
+        with self._lock:
+            return self._core.snapshot()
 
     @property
     def frm_data(self) -> tuple[tuple[int, ...], tuple[float, ...], int]:

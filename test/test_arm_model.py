@@ -39,7 +39,7 @@ def test_servo_stays_inside_the_limits_and_brakes_hold():
     for _ in range(200):
         arm.step(target, 0.001, True)
     assert arm.q[0] == LWR4_LIMITS.upper[0]
-    frozen = list(arm.q)
+    frozen = tuple(arm.q)
     arm.step(Q0, 0.001, False)
     assert arm.q == frozen
 

@@ -7,9 +7,10 @@ The simulated LWR4+: a stiff joint position servo plus the data a KRC reports (p
   ``SERVO_TIME_CONSTANT_S`` (4 ms), discretised exactly per cycle, and stays inside the
   datasheet limits. With the drives off the brakes hold the joints where they are.
 * **Cartesian data.** ``msrCartPos`` is the flange pose from
-  :func:`lwr4_fri_bridge.kinematics.forward_kinematics` as a 3x4 row-major ``[R|p]``
-  (translation at 3, 7, 11). ``jacobian`` is :func:`~lwr4_fri_bridge.kinematics.jacobian`
-  with its angular rows reordered to the wire's X, Y, Z, RZ, RY, RX.
+  :func:`lwr4_fri_bridge.kinematics.chain.flange_rows` (the scalar path of
+  ``forward_kinematics``) as a 3x4 row-major ``[R|p]`` (translation at 3, 7, 11).
+  ``jacobian`` is :func:`~lwr4_fri_bridge.kinematics.jacobian` with its angular rows
+  reordered to the wire's X, Y, Z, RZ, RY, RX.
 * **Dynamics.** A point-mass model: link ``i`` (moved by joint ``i``) has the mass
   ``LINK_MASSES_KG[i]`` at the midpoint between the origins of DH frames ``i + 1`` and
   ``i + 2`` (the flange for the last link). ``gravity`` is the joint torque that holds the
@@ -19,6 +20,9 @@ The simulated LWR4+: a stiff joint position servo plus the data a KRC reports (p
   External torques are zero. Pose and Jacobian are exact every cycle; the model terms are
   refreshed every 10 ms while the arm moves (at 2 rad/s that is at most 0.5 Nm off).
 * **Temperatures.** 30 degC plus a slow first-order rise with the square of the torque.
+
+Every value is a tuple that is handed on unchanged (the same object) while it stands still,
+so a cycle at rest computes little and the measurement writer repacks little.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import math
 from typing import NamedTuple
 
 from lwr4_fri_bridge import kinematics
+from lwr4_fri_bridge.kinematics import chain
 from lwr4_fri_bridge.robot_types import JointLimits, LWR4_LIMITS, N_JOINTS
 import numpy as np
 
@@ -54,6 +59,8 @@ _MASSES = np.array(LINK_MASSES_KG)
 _ROTOR = np.diag(ROTOR_INERTIA_KGM2)
 
 Frame12 = tuple[float, ...]
+_IDENTITY_ROWS: Frame12 = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+_ZERO_JOINTS = (0.0,) * N_JOINTS
 
 
 class ArmData(NamedTuple):
@@ -85,6 +92,52 @@ def relative_rows(a: Frame12, b: Frame12) -> Frame12:
             a01 * b02 + a11 * b12 + a21 * b22, a01 * dx + a11 * dy + a21 * dz,
             a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21,
             a02 * b02 + a12 * b12 + a22 * b22, a02 * dx + a12 * dy + a22 * dz)
+
+
+class CommandFrames:
+    """
+    The command part of a measurement: the mirror rule in joints and in frames.
+
+    ``cmdJntPos``, ``cmdJntPosFriOffset``, ``cmdCartPos`` and ``cmdCartPosFriOffset``. In
+    command mode the base is the position at friStart and the offsets lead from it to the
+    KRC's total command (``cmdCartPosFriOffset = inv(pose(base)) pose(command)``); outside it
+    the base is the command itself with zero offsets. Poses are flange poses as 12 floats.
+    """
+
+    def __init__(self) -> None:
+        """Start with nothing computed."""
+        self._poses: dict[tuple[float, ...], Frame12] = {}
+        self._of: tuple = (None, None)  # (base, command) of the frames below
+        self._frames: tuple = ()
+
+    def pose(self, q: tuple[float, ...]) -> Frame12:
+        """Return the flange pose of ``q`` (cached: commands often repeat)."""
+        pose = self._poses.get(q)
+        if pose is None:
+            if len(self._poses) > 4:
+                self._poses.clear()
+            pose = self._poses[q] = chain.flange_rows(q)
+        return pose
+
+    def of(self, q_cmd: tuple[float, ...], base: tuple[float, ...] | None) -> tuple:
+        """
+        Return (cmdJntPos, cmdJntPosFriOffset, cmdCartPos, cmdCartPosFriOffset).
+
+        :param q_cmd: the KRC's total joint command, rad
+        :param base: the position at friStart in command mode, rad; None outside it
+        :return: computed again only when ``base`` is another object or ``q_cmd`` another
+            value, else the very same tuples as last time
+        """
+        of = self._of
+        if base is not of[0] or q_cmd != of[1]:
+            if base is None:
+                self._frames = (q_cmd, _ZERO_JOINTS, self.pose(q_cmd), _IDENTITY_ROWS)
+            else:
+                base_pose = self.pose(base)
+                self._frames = (base, tuple([c - b for c, b in zip(q_cmd, base)]), base_pose,
+                                relative_rows(base_pose, self.pose(q_cmd)))
+            self._of = (base, q_cmd)
+        return self._frames
 
 
 def dynamics(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -132,7 +185,8 @@ class ArmModel:
         self._limits = limits
         self._tau = servo_time_constant_s
         self._alpha_for: dict[float, float] = {}
-        self.q = q
+        #: Joint positions, rad (a tuple: a new one only when the arm moved).
+        self.q = tuple(q)
         self.temperature = (AMBIENT_TEMPERATURE_C,) * N_JOINTS
         self._clock_s = 0.0
         self._thermal_s = 0.0
@@ -141,6 +195,10 @@ class ArmModel:
         self._model_q: tuple[float, ...] | None = None
         self._model_s = 0.0
         self._model: tuple = ()
+        self._torque_inputs: tuple = (None, None, None)  # the q, q_cmd, gravity it is of
+        self._settled_on: tuple[float, ...] | None = None  # the command the servo rests at
+        self._settled_dt = 0.0
+        self._torque: tuple[float, ...] = ()
 
     def _alpha(self, dt_s: float) -> float:
         alpha = self._alpha_for.get(dt_s)
@@ -157,32 +215,37 @@ class ArmModel:
         :param dt_s: cycle time, s
         :param drives_on: False holds the joints on the brakes
         """
-        if not drives_on:
+        if not drives_on or (q_cmd == self._settled_on and dt_s == self._settled_dt):
             return
         alpha = self._alpha(dt_s)
         lower, upper = self._limits.lower, self._limits.upper
-        self.q = [min(max(q + alpha * (c - q), lo), hi)
-                  for q, c, lo, hi in zip(self.q, q_cmd, lower, upper)]
+        q = tuple([min(max(q + alpha * (c - q), lo), hi)
+                   for q, c, lo, hi in zip(self.q, q_cmd, lower, upper)])
+        if q != self.q:
+            self.q = q
+        elif type(q_cmd) is tuple:
+            # The lag has converged onto this command (a fixed point): the joints stay
+            # where they are until the command changes.
+            self._settled_on, self._settled_dt = q_cmd, dt_s
 
-    def data(self, q_cmd: Sequence[float], dt_s: float) -> ArmData:
+    def data(self, q_cmd: tuple[float, ...], dt_s: float) -> ArmData:
         """
         Compute the measured data of the current state.
 
         The pose and the Jacobian are exact every cycle. The model terms (gravity, mass
         matrix) are refreshed every ``MODEL_PERIOD_S`` while the arm moves and the
         temperatures every ``THERMAL_PERIOD_S``, as a KRC's slower model loop would: this
-        keeps a moving cycle cheap.
+        keeps a moving cycle cheap. What did not change is not recomputed.
 
         :param q_cmd: the KRC's total joint command, rad (for the servo torque)
         :param dt_s: cycle time, s
         """
-        q = self.q
-        key = tuple(q)
+        key = self.q
         self._clock_s += dt_s
         if key != self._kin_q:
             rows = kinematics.jacobian(key).tolist()
             jac = rows[0] + rows[1] + rows[2] + rows[5] + rows[4] + rows[3]  # wire row order
-            self._kin = (frame_rows(kinematics.forward_kinematics(key)), tuple(jac))
+            self._kin = (chain.flange_rows(key), tuple(jac))
             self._kin_q = key
         if key != self._model_q and (self._model_q is None
                                      or self._clock_s - self._model_s >= MODEL_PERIOD_S):
@@ -192,14 +255,20 @@ class ArmModel:
             self._model_s = self._clock_s
         cart, jac_rows = self._kin
         grav, mass_rows = self._model
-        k = SERVO_STIFFNESS_NM_PER_RAD
-        torque = tuple([min(max(g + k * (c - m), -t), t)
-                        for g, c, m, t in zip(grav, q_cmd, key, self._limits.torque)])
+        inputs = self._torque_inputs
+        if key is not inputs[0] or grav is not inputs[2] or q_cmd != inputs[1]:
+            k = SERVO_STIFFNESS_NM_PER_RAD
+            self._torque = tuple([min(max(g + k * (c - m), -t), t)
+                                  for g, c, m, t in zip(grav, q_cmd, key, self._limits.torque)])
+            self._torque_inputs = (key, q_cmd, grav)
+        torque = self._torque
         if self._clock_s - self._thermal_s >= THERMAL_PERIOD_S:
             blend = min(1.0, (self._clock_s - self._thermal_s) / THERMAL_TIME_CONSTANT_S)
             self._thermal_s = self._clock_s
-            self.temperature = tuple([
+            temperature = tuple([
                 temp + blend * (AMBIENT_TEMPERATURE_C + TEMPERATURE_RISE_K * (tq / t) ** 2
                                 - temp)
                 for temp, tq, t in zip(self.temperature, torque, self._limits.torque)])
+            if temperature != self.temperature:
+                self.temperature = temperature
         return ArmData(key, cart, torque, grav, jac_rows, mass_rows, self.temperature)

@@ -35,13 +35,12 @@ from collections.abc import Sequence
 import enum
 from typing import NamedTuple
 
-from lwr4_fri_bridge import kinematics
 from lwr4_fri_bridge.errors import ProtocolError
 from lwr4_fri_bridge.fri import handshake, protocol
 from lwr4_fri_bridge.fri.handshake import FallbackReason, KrlPhase
 from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket
 from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState, JointLimits, LWR4_LIMITS
-from lwr4_fri_bridge.sim.arm_model import ArmModel, Frame12, frame_rows, relative_rows
+from lwr4_fri_bridge.sim.arm_model import ArmModel, CommandFrames
 from lwr4_fri_bridge.sim.config import SimulatorConfig
 from lwr4_fri_bridge.sim.faults import FaultInjector
 from lwr4_fri_bridge.sim.krl_program import KrlProgram, ProgramInputs, Transition
@@ -55,7 +54,9 @@ SPEED_TOLERANCE_RAD = 1e-6
 #: How far back a reflected counter still counts as a late answer (not garbage), cycles.
 _LATE_WINDOW = 1000
 _HALF_RANGE = protocol.SEQ_MODULO // 2
-_IDENTITY_ROWS = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+_ZERO_JOINTS = (0.0,) * protocol.N_JNT
+_ZERO_WRENCH = (0.0,) * 6
+_new_tuple = tuple.__new__
 _ECHO = handshake.ECHO_INDEX - 1
 _ECHO_BIT = 1 << _ECHO
 
@@ -163,19 +164,23 @@ class KrcCore:
         self._frm_bool = 0
         self._monitor_fired = False
         self._power = protocol.POWER_ALL_ON
-        self._cart_cache: dict[tuple[float, ...], Frame12] = {}
+        self._frames = CommandFrames()
+        # The KRL output data and what it was built from (see _krl_out).
+        self._krl_of: tuple = ()
+        self._krl: tuple[tuple[float, ...], tuple[int, ...]] = ((), ())
         self._recorder = Recorder(self._cycle_s) if record else None
         self.transitions: list[Transition] = []
         self.drive_events: list[tuple[float, int]] = []
         self.limit_violations: list[tuple[float, LimitCheck]] = []
         self.latency = Histogram()
-        self.quality_time_s = dict.fromkeys(FriQuality, 0.0)
+        self._quality_time = [0.0] * len(FriQuality)  # s, indexed by the grade's value
         self.counters = {'cycles': 0, 'commands': 0, 'late': 0, 'extra': 0, 'foreign': 0,
                          'cmd_lost': 0, 'bridged': 0, 'no_jntpos': 0}
         self.rejected = {status.name.lower(): 0 for status in (
             CommandStatus.DUPLICATE, CommandStatus.STALE, CommandStatus.UNKNOWN_REFL)}
         self.rejected.update({reason.value: 0 for reason in protocol.RejectReason})
-        self._snapshot: SimSnapshot | None = None
+        # Time, measured and commanded joints of the last measurement (None before it).
+        self._last_cycle: tuple[float, tuple[float, ...], tuple[float, ...]] | None = None
 
     # -- life cycle ------------------------------------------------------------------
     def start(self, t_ns: int) -> None:
@@ -285,9 +290,10 @@ class KrcCore:
             force = self._monitor_fired = True
         stats = self._stats
         transition = program.step(ProgramInputs(
-            time_s, self._frm_int[handshake.REQUEST_INDEX - 1], stats.quality, drives_on,
-            stats.consecutive_misses,
-            violation.reason if violation is not None else FallbackReason.NONE, force))
+            time_s=time_s, request=self._frm_int[handshake.REQUEST_INDEX - 1],
+            quality=stats.quality, drives_on=drives_on, missed_in_row=stats.consecutive_misses,
+            violation=violation.reason if violation is not None else FallbackReason.NONE,
+            force_monitor=force))
         if transition is not None:
             self.transitions.append(transition)
         if program.state == FriState.CMD:
@@ -354,66 +360,76 @@ class KrcCore:
             self.drive_events.append((time_s, power))
 
     # -- outgoing --------------------------------------------------------------------
-    def _cart(self, q: tuple[float, ...]) -> Frame12:
-        """Return the flange pose of ``q`` as 12 floats (cached: commands often repeat)."""
-        pose = self._cart_cache.get(q)
-        if pose is None:
-            if len(self._cart_cache) > 4:
-                self._cart_cache.clear()
-            pose = self._cart_cache[q] = frame_rows(kinematics.forward_kinematics(q))
-        return pose
+    def _krl_out(self) -> tuple[tuple[float, ...], tuple[int, ...]]:
+        """Return ``$FRI_TO_REA`` and ``$FRI_TO_INT`` (built again only when one changes)."""
+        program = self._program
+        key = (program.phase, program.reason, program.sessions, self._frm_int[_ECHO],
+               self._frm_real[_ECHO])
+        if key != self._krl_of:
+            to_int = [0] * protocol.USER_SIZE
+            to_int[handshake.PHASE_INDEX - 1] = program.phase
+            to_int[handshake.REASON_INDEX - 1] = program.reason
+            to_int[handshake.SESSIONS_INDEX - 1] = program.sessions
+            to_int[_ECHO] = self._frm_int[_ECHO]
+            to_real = [0.0] * protocol.USER_SIZE
+            to_real[_ECHO] = self._frm_real[_ECHO]
+            self._krl = (tuple(to_real), tuple(to_int))
+            self._krl_of = key
+        return self._krl
 
     def _measurement(self, t_ns: int, time_s: float, q_cmd: tuple[float, ...]
                      ) -> MeasurementPacket:
-        program, stats, arm = self._program, self._stats, self._arm
+        program, stats = self._program, self._stats
         state = program.state
         dt = self._cycle_s
-        data = arm.data(q_cmd, dt)
-        if state == FriState.CMD:
-            base = self._start_pos
-            offset = tuple(c - b for c, b in zip(q_cmd, base))
-            base_pose = self._cart(base)
-            cart_offset = relative_rows(base_pose, self._cart(q_cmd))
-        else:
-            base, offset = q_cmd, (0.0,) * protocol.N_JNT
-            base_pose = self._cart(base)
-            cart_offset = _IDENTITY_ROWS
+        data = self._arm.data(q_cmd, dt)
+        base, offset, base_pose, cart_offset = self._frames.of(
+            q_cmd, self._start_pos if state == FriState.CMD else None)
+        to_real, to_int = self._krl_out()
         self._seq = seq = protocol.seq_next(self._seq)
-        link = stats.snapshot()
-        to_int = [0] * protocol.USER_SIZE
-        to_int[handshake.PHASE_INDEX - 1] = program.phase
-        to_int[handshake.REASON_INDEX - 1] = program.reason
-        to_int[handshake.SESSIONS_INDEX - 1] = program.sessions
-        to_int[_ECHO] = self._frm_int[_ECHO]
-        to_real = [0.0] * protocol.USER_SIZE
-        to_real[_ECHO] = self._frm_real[_ECHO]
-        packet = MeasurementPacket(
+        quality = stats.quality
+        # The one wide record built by position (a keyword call costs three times as much,
+        # every cycle): the order is MeasurementPacket's, which encoding and the tests check.
+        packet = _new_tuple(MeasurementPacket, (
             seq, self._last_cmd_seq or 0, protocol.MSR_SIZE, protocol.DATAGRAM_ID_MSR,
-            tuple(to_real), tuple(to_int), self._frm_bool & _ECHO_BIT, 0,
-            time_s, state, link.quality, dt, dt, 1.0,
-            link.answer_rate, link.latency_s, link.jitter_s, link.miss_rate,
-            link.miss_counter & 0xFFFFFFFF, self._power, FriControl.POSITION, 0, 0,
-            data.temperature, data.msr_jnt_pos, data.msr_cart_pos, base, offset,
-            base_pose, cart_offset, data.msr_jnt_trq, (0.0,) * 7, (0.0,) * 6,
-            data.jacobian, data.mass_matrix, data.gravity)
+            to_real, to_int, self._frm_bool & _ECHO_BIT, 0,  # krl: real, int, bool, fill
+            time_s, state, quality, dt, dt, 1.0,  # timestamp .. safetyLimits
+            stats.answer_rate, stats.latency_s, stats.jitter_s, stats.miss_rate,
+            stats.miss_counter & 0xFFFFFFFF,
+            self._power, FriControl.POSITION, 0, 0, data.temperature,  # robot
+            data.msr_jnt_pos, data.msr_cart_pos, base, offset, base_pose, cart_offset,
+            data.msr_jnt_trq, _ZERO_JOINTS, _ZERO_WRENCH, data.jacobian, data.mass_matrix,
+            data.gravity))
         executable = state == FriState.CMD and self._power != 0
         self._open = (seq, t_ns, executable)
         self.counters['cycles'] += 1
-        self.quality_time_s[link.quality] += dt
+        self._quality_time[quality] += dt
         if self._recorder is not None:
             self._recorder.cycle(CycleRow(t_ns - (self._t0_ns or 0), seq, state, program.phase,
-                                          link.quality, self._power, data.msr_jnt_pos, q_cmd))
-        self._snapshot = SimSnapshot(
-            time_s, self.counters['cycles'], state, program.phase, program.reason,
-            link.quality, link, self._power, data.msr_jnt_pos, q_cmd, program.sessions,
-            stats.answered_total, stats.miss_counter, self.counters['late'],
-            self.counters['foreign'], sum(self.rejected.values()), program.closed)
+                                          quality, self._power, data.msr_jnt_pos, q_cmd))
+        self._last_cycle = (time_s, data.msr_jnt_pos, q_cmd)
         return packet
 
     # -- results ---------------------------------------------------------------------
     def snapshot(self) -> SimSnapshot | None:
         """Return the state after the last cycle (None before the first)."""
-        return self._snapshot
+        if self._last_cycle is None:
+            return None
+        time_s, msr_jnt_pos, q_cmd = self._last_cycle
+        program, stats = self._program, self._stats
+        return SimSnapshot(
+            time_s=time_s, cycles=self.counters['cycles'], state=program.state,
+            phase=program.phase, reason=program.reason, quality=stats.quality,
+            stats=stats.snapshot(), power=self._power, msr_jnt_pos=msr_jnt_pos,
+            krc_cmd_jnt_pos=q_cmd, sessions=program.sessions, answered=stats.answered_total,
+            missed=stats.miss_counter, late=self.counters['late'],
+            foreign=self.counters['foreign'], rejected=sum(self.rejected.values()),
+            closed=program.closed)
+
+    @property
+    def quality_time_s(self) -> dict[FriQuality, float]:
+        """Return how long each quality grade was reported, s."""
+        return {q: self._quality_time[q] for q in FriQuality}
 
     def recording(self) -> Recording | None:
         """Return the record so far (None if recording is off)."""
@@ -427,7 +443,7 @@ class KrcCore:
     def summary(self) -> dict:
         """Return the ``--summary`` JSON content as a dict (without the loop's timing)."""
         stats = self._stats
-        snap = self._snapshot
+        snap = self.snapshot()
         return {
             'cycle_ms': self.config.cycle_ms,
             'duration_s': snap.time_s if snap is not None else 0.0,

@@ -22,7 +22,6 @@ the interface (CLOSING, reason PROGRAM_END if it was in command mode).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 from lwr4_fri_bridge.fri.handshake import FallbackReason, KrlPhase, REQUEST_CLOSE, REQUEST_COMMAND
@@ -32,10 +31,9 @@ from lwr4_fri_bridge.robot_types import FriQuality, FriState
 DRIVES_OFF_REACTION_S = 0.012
 
 
-@dataclass(frozen=True)
-class ProgramInputs:
+class ProgramInputs(NamedTuple):
     """
-    What the program sees in one cycle.
+    What the program sees in one cycle (immutable; a NamedTuple, cheap to build each cycle).
 
     :param time_s: time since the simulator started, s
     :param request: ``$FRI_FRM_INT[1]`` from the newest command

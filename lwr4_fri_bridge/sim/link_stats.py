@@ -43,11 +43,12 @@ Losing 30 % or more ends in UNACCEPTABLE, which forces a fallback in command mod
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import compress, repeat
 import math
+from operator import sub
 from typing import NamedTuple
 
 from lwr4_fri_bridge.robot_types import FriQuality
-import numpy as np
 
 #: Cycles in the statistics window (the header's "last 100 packets").
 WINDOW = 100
@@ -83,6 +84,7 @@ class QualityThresholds:
 
 
 DEFAULT_THRESHOLDS = QualityThresholds()
+_GRADES = tuple(sorted(FriQuality))  # index = value
 
 
 def grade_quality(answer_rate: float, latency_s: float, jitter_s: float, cycle_s: float,
@@ -143,11 +145,14 @@ class LinkStats:
         self._cycle_s = cycle_s
         self._window = window
         self._thresholds = thresholds
+        t = thresholds
+        # The grade limits in seconds, computed as grade_quality does (so the grades agree).
+        self._perfect_latency_s = t.perfect_latency * cycle_s
+        self._ok_latency_s = t.ok_latency * cycle_s
+        self._perfect_jitter_s = t.perfect_jitter * cycle_s
+        self._ok_jitter_s = t.ok_jitter * cycle_s
         self._answered = [False] * window
         self._latency = [0.0] * window
-        # The same window as arrays, for the one vectorised pass the jitter needs.
-        self._latency_array = np.zeros(window)
-        self._answered_array = np.zeros(window)
         self._index = 0
         self._samples = 0
         self._n_answered = 0
@@ -170,7 +175,8 @@ class LinkStats:
         :return: the new grade
         """
         i = self._index
-        if self._samples == self._window:
+        window = self._window
+        if self._samples == window:
             if self._answered[i]:
                 self._n_answered -= 1
                 self._latency_sum -= self._latency[i]
@@ -189,41 +195,54 @@ class LinkStats:
             self.consecutive_misses += 1
         self._answered[i] = answered
         self._latency[i] = latency_s
-        self._answered_array[i] = 1.0 if answered else 0.0
-        self._latency_array[i] = latency_s
-        self._index = (i + 1) % self._window
+        self._index = i + 1 if i + 1 < window else 0
         self._since_resum += 1
-        if self._since_resum >= self._window:
+        if self._since_resum >= window:
             # Recompute the running sum now and then so rounding errors cannot pile up.
             self._latency_sum = math.fsum(self._latency)
             self._since_resum = 0
-        if self._samples < self._window or self._since_resum % JITTER_EVERY == 0:
-            # One vectorised pass over the window; a full window changes little in a few
-            # cycles, so it is refreshed every JITTER_EVERY cycles to keep a cycle cheap.
+        if self._samples < window or self._since_resum % JITTER_EVERY == 0:
+            # One pass over the window; a full window changes little in a few cycles, so it
+            # is refreshed every JITTER_EVERY cycles to keep a cycle cheap.
             self._jitter_s = self._compute_jitter()
-        raw = grade_quality(self.answer_rate, self.latency_s, self._jitter_s, self._cycle_s,
-                            self._samples, self._thresholds)
-        self._regrade(raw)
+        self._regrade(self._raw_grade())
         return self.quality
 
-    def _regrade(self, raw: FriQuality) -> None:
+    def _raw_grade(self) -> int:
+        """Return :func:`grade_quality` of the window as an int, without the call overhead."""
+        t = self._thresholds
+        samples, n = self._samples, self._n_answered
+        rate = n / samples if samples else 0.0
+        if samples < t.min_samples or not rate >= t.bad_answer_rate:
+            return 0
+        latency, jitter = self.latency_s, self._jitter_s
+        if (rate >= t.perfect_answer_rate and latency <= self._perfect_latency_s
+                and jitter <= self._perfect_jitter_s):
+            return 3
+        if (rate >= t.ok_answer_rate and latency <= self._ok_latency_s
+                and jitter <= self._ok_jitter_s):
+            return 2
+        return 1
+
+    def _regrade(self, raw: int) -> None:
         """Report the best grade that the raw grade has met for ``upgrade_cycles`` in a row."""
         runs = self._good_runs
         needed = self._thresholds.upgrade_cycles
-        quality = FriQuality.UNACCEPTABLE
-        for level in (FriQuality.BAD, FriQuality.OK, FriQuality.PERFECT):
+        quality = 0
+        for level in (1, 2, 3):
             runs[level] = runs[level] + 1 if raw >= level else 0
             if runs[level] >= needed:
                 quality = level
-        self.quality = quality
+        self.quality = _GRADES[quality]
 
     def _compute_jitter(self) -> float:
         n = self._n_answered
         if n == 0:
             return 0.0
         mean = self._latency_sum / n
-        deviation = float(np.dot(np.abs(self._latency_array - mean), self._answered_array))
-        return deviation / n
+        # One C-level pass (compress/map/sum) over the answered cycles of the window.
+        answered = compress(self._latency, self._answered)
+        return sum(map(abs, map(sub, answered, repeat(mean)))) / n
 
     @property
     def samples(self) -> int:

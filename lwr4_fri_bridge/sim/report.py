@@ -3,13 +3,16 @@
 """
 What the KRC simulator keeps for later: a latency histogram and the command/cycle record.
 
-Both are bounded per sample and allocation-light: the histogram has fixed 1 us bins (so
-percentiles of an hour-long run cost no memory), the record fills preallocated numpy
-chunks. :class:`Recording` is what ``--record`` writes with :func:`numpy.savez`.
+Both are bounded per sample and allocation-light, and cheap enough for every cycle: the
+histogram has fixed 1 us bins (so percentiles of an hour-long run cost no memory) in a
+plain ``array``, the record appends to one typed ``array`` per column; numpy is used only
+when the results are read. :class:`Recording` is what ``--record`` writes with
+:func:`numpy.savez`.
 """
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass
 import math
 from typing import NamedTuple
@@ -17,7 +20,8 @@ from typing import NamedTuple
 from lwr4_fri_bridge.robot_types import N_JOINTS
 import numpy as np
 
-_CHUNK = 4096
+#: ``array`` type codes of the record's numpy dtypes (same sizes, native byte order).
+_TYPECODES = {np.int64: 'q', np.uint16: 'H', np.int8: 'b', np.int16: 'h', np.float32: 'f'}
 
 
 class Histogram:
@@ -29,7 +33,7 @@ class Histogram:
 
     def __init__(self, max_us: int = 200_000) -> None:
         """Start empty."""
-        self._bins = np.zeros(max_us + 1, dtype=np.int64)
+        self._bins = array('q', bytes(8 * (max_us + 1)))
         self._top = max_us
         self.count = 0
         self.total_s = 0.0
@@ -49,7 +53,7 @@ class Histogram:
         if self.count == 0:
             return 0.0
         rank = max(1, math.ceil(fraction * self.count))
-        index = int(np.searchsorted(np.cumsum(self._bins), rank))
+        index = int(np.searchsorted(np.cumsum(self._counts()), rank))
         return min(float(index), self.max_s * 1e6)
 
     def mean_us(self) -> float:
@@ -60,8 +64,13 @@ class Histogram:
         """Return the mean absolute deviation from the mean in us, from the bins."""
         if self.count == 0:
             return 0.0
-        centres = np.arange(self._bins.size) + 0.5
-        return float(np.dot(self._bins, np.abs(centres - self.mean_us())) / self.count)
+        counts = self._counts()
+        centres = np.arange(counts.size) + 0.5
+        return float(np.dot(counts, np.abs(centres - self.mean_us())) / self.count)
+
+    def _counts(self) -> np.ndarray:
+        """Return a copy of the bins as a numpy array."""
+        return np.frombuffer(self._bins, dtype=np.int64).copy()
 
     def summary_us(self) -> dict[str, float]:
         """Return median, p99, p999, max and mean in us."""
@@ -71,34 +80,24 @@ class Histogram:
 
 
 class _Columns:
-    """Growable column store: one preallocated numpy chunk per column."""
+    """Growable column store: one typed ``array`` per column, numpy arrays on demand."""
 
     def __init__(self, spec: dict[str, tuple[type, tuple[int, ...]]]) -> None:
         self._spec = spec
-        self._done: dict[str, list[np.ndarray]] = {name: [] for name in spec}
-        self._chunk = self._new_chunk()
-        self._n = 0
+        self._columns = {name: array(_TYPECODES[dtype]) for name, (dtype, _) in spec.items()}
+        # One bound method per column: append a scalar, extend by a vector.
+        self._adders = tuple(self._columns[name].extend if shape else self._columns[name].append
+                             for name, (_, shape) in spec.items())
         self.rows = 0
 
-    def _new_chunk(self) -> dict[str, np.ndarray]:
-        return {name: np.zeros((_CHUNK,) + shape, dtype=dtype)
-                for name, (dtype, shape) in self._spec.items()}
-
     def append(self, values: tuple) -> None:
-        i = self._n
-        for column, value in zip(self._chunk.values(), values):
-            column[i] = value
-        self._n = i + 1
+        for add, value in zip(self._adders, values):
+            add(value)
         self.rows += 1
-        if self._n == _CHUNK:
-            for name, column in self._chunk.items():
-                self._done[name].append(column)
-            self._chunk = self._new_chunk()
-            self._n = 0
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: np.concatenate(self._done[name] + [self._chunk[name][:self._n]])
-                for name in self._spec}
+        return {name: np.frombuffer(self._columns[name], dtype=dtype).reshape((-1,) + shape)
+                .copy() for name, (dtype, shape) in self._spec.items()}
 
 
 _CMD_SPEC = {

@@ -19,7 +19,8 @@ import signal
 import sys
 
 from lwr4_fri_bridge.realtime import raise_priority
-from lwr4_fri_bridge.sim.config import DEFAULT_INITIAL_JOINTS_DEG, parse_host_port, SimulatorConfig
+from lwr4_fri_bridge.sim.config import (DEFAULT_INITIAL_JOINTS_DEG, MAX_CYCLE_MS, MIN_CYCLE_MS,
+                                        parse_host_port, SimulatorConfig)
 from lwr4_fri_bridge.sim.faults import FaultConfig
 from lwr4_fri_bridge.sim.simulator import RobotSimulator
 
@@ -50,23 +51,24 @@ def _fraction(text: str) -> float:
     return value
 
 
-def _finite(text: str) -> float:
+def _parsed(text: str, kind: type, what: str) -> float | int:
     try:
-        value = float(text)
+        return kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+        raise argparse.ArgumentTypeError(f'{text!r} is not {what}') from None
+
+
+def _finite(text: str) -> float:
+    value = _parsed(text, float, 'a number')
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f'{text!r} is not finite')
     return value
 
 
 def _cycle(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
-    if not 1 <= value <= 100:
-        raise argparse.ArgumentTypeError(f'{value} is outside 1..100')
+    value = _parsed(text, int, 'an integer')
+    if not MIN_CYCLE_MS <= value <= MAX_CYCLE_MS:
+        raise argparse.ArgumentTypeError(f'{value} is outside {MIN_CYCLE_MS}..{MAX_CYCLE_MS}')
     return value
 
 

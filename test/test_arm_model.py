@@ -6,8 +6,9 @@ import math
 
 from lwr4_fri_bridge import kinematics
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
-from lwr4_fri_bridge.sim.arm_model import (ArmModel, dynamics, LINK_MASSES_KG, relative_rows,
-                                           SERVO_TIME_CONSTANT_S)
+from lwr4_fri_bridge.sim.arm_model import (ArmModel, dynamics, link_dynamics, link_frames,
+                                           LINK_MASSES_KG, relative_rows, SERVO_TIME_CONSTANT_S,
+                                           wire_jacobian)
 import numpy as np
 import pytest
 
@@ -59,6 +60,19 @@ def test_mass_matrix_is_symmetric_positive_definite():
     _, mass = dynamics(kinematics.joint_frames(np.array(Q0) - 0.3))
     np.testing.assert_allclose(mass, mass.T, atol=1e-12)
     assert np.linalg.eigvalsh(mass).min() > 0.0
+
+
+def test_cycle_kinematics_are_the_kinematics_module_numbers_exactly():
+    """The numpy-free Jacobian and model terms equal kinematics' to the last bit."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        q = tuple(rng.uniform(-2.0, 2.0, 7).tolist())
+        rows = kinematics.jacobian(q).tolist()
+        assert wire_jacobian(link_frames(q)) == tuple(rows[0] + rows[1] + rows[2] + rows[5]
+                                                      + rows[4] + rows[3])
+        for ours, theirs in zip(link_dynamics(link_frames(q)),
+                                dynamics(kinematics.joint_frames(q))):
+            np.testing.assert_array_equal(ours, theirs)
 
 
 def test_relative_rows_is_inverse_times():

@@ -31,7 +31,6 @@ from collections.abc import Sequence
 import math
 from typing import NamedTuple
 
-from lwr4_fri_bridge import kinematics
 from lwr4_fri_bridge.kinematics import chain
 from lwr4_fri_bridge.robot_types import JointLimits, LWR4_LIMITS, N_JOINTS
 import numpy as np
@@ -57,6 +56,8 @@ THERMAL_PERIOD_S = 0.1
 _LINK_JOINT_MASK = np.triu(np.ones((N_JOINTS, N_JOINTS)))  # joint i moves link j if j >= i
 _MASSES = np.array(LINK_MASSES_KG)
 _ROTOR = np.diag(ROTOR_INERTIA_KGM2)
+_BASE_ORIGIN = np.zeros((1, 3))
+_BASE_AXIS = np.array([[0.0, 0.0, 1.0]])
 
 Frame12 = tuple[float, ...]
 _IDENTITY_ROWS: Frame12 = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
@@ -92,6 +93,45 @@ def relative_rows(a: Frame12, b: Frame12) -> Frame12:
             a01 * b02 + a11 * b12 + a21 * b22, a01 * dx + a11 * dy + a21 * dz,
             a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21,
             a02 * b02 + a12 * b12 + a22 * b22, a02 * dx + a12 * dy + a22 * dz)
+
+
+def link_frames(q: tuple[float, ...]) -> list[Frame12]:
+    """
+    Return frames 1..7 of the chain as 12 floats each, columns x, y, z, then the origin.
+
+    One pass of :mod:`lwr4_fri_bridge.kinematics.chain` (its ``_frames``; the chain has no
+    public name for the frames as floats yet) for the Jacobian and the model terms.
+
+    :param q: seven joint angles as Python floats, rad
+    """
+    return chain._frames(q)
+
+
+def wire_jacobian(frames: list[Frame12]) -> tuple[float, ...]:
+    """
+    Return the flange Jacobian as the wire's 42 floats: rows X, Y, Z, RZ, RY, RX.
+
+    The same numbers as :func:`lwr4_fri_bridge.kinematics.jacobian` (the same products in
+    the same order, on the same link frames), without the numpy array that costs a moving
+    1 kHz cycle about 40 us on the development VM.
+
+    :param frames: :func:`link_frames` of the joint angles
+    """
+    f7 = frames[6]
+    px, py, pz = f7[9], f7[10], f7[11]
+    lin_x, lin_y, lin_z = [], [], []
+    ang_x, ang_y, ang_z = [], [], []
+    (zx, zy, zz), (ox, oy, oz) = (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)
+    for f in frames:
+        rx, ry, rz = px - ox, py - oy, pz - oz
+        lin_x.append(zy * rz - zz * ry)
+        lin_y.append(zz * rx - zx * rz)
+        lin_z.append(zx * ry - zy * rx)
+        ang_x.append(zx)
+        ang_y.append(zy)
+        ang_z.append(zz)
+        zx, zy, zz, ox, oy, oz = f[6], f[7], f[8], f[9], f[10], f[11]
+    return tuple(lin_x + lin_y + lin_z + ang_z + ang_y + ang_x)
 
 
 class CommandFrames:
@@ -146,8 +186,23 @@ def dynamics(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     :param frames: the link frames, :func:`lwr4_fri_bridge.kinematics.joint_frames` (8, 4, 4)
     """
-    origins = frames[:, :3, 3]  # (8, 3): base, frames 1..7
-    axes = frames[:N_JOINTS, :3, 2]  # joint i turns about z of frame i
+    return _point_masses(frames[:, :3, 3], frames[:N_JOINTS, :3, 2])
+
+
+def link_dynamics(frames: list[Frame12]) -> tuple[np.ndarray, np.ndarray]:
+    """Return :func:`dynamics` from :func:`link_frames` (no (8, 4, 4) array built first)."""
+    f = np.array(frames)
+    return _point_masses(np.vstack((_BASE_ORIGIN, f[:, 9:])),
+                         np.vstack((_BASE_AXIS, f[:N_JOINTS - 1, 6:9])))
+
+
+def _point_masses(origins: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return gravity and mass matrix from the frame origins and the joint axes.
+
+    :param origins: (8, 3): the base, then frames 1..7, m
+    :param axes: (7, 3): joint i turns about the z axis of frame i (0: the base)
+    """
     centres = 0.5 * (origins[1:] + np.vstack((origins[2:], origins[-1:])))  # link masses
     lever = centres[None, :, :] - origins[:N_JOINTS, None, :]  # (joint, link, 3)
     ax, ay, az = axes[:, 0:1], axes[:, 1:2], axes[:, 2:3]
@@ -192,6 +247,7 @@ class ArmModel:
         self._thermal_s = 0.0
         self._kin_q: tuple[float, ...] | None = None
         self._kin: tuple = ()
+        self._frames: list[Frame12] = []  # link_frames of _kin_q
         self._model_q: tuple[float, ...] | None = None
         self._model_s = 0.0
         self._model: tuple = ()
@@ -243,13 +299,12 @@ class ArmModel:
         key = self.q
         self._clock_s += dt_s
         if key != self._kin_q:
-            rows = kinematics.jacobian(key).tolist()
-            jac = rows[0] + rows[1] + rows[2] + rows[5] + rows[4] + rows[3]  # wire row order
-            self._kin = (chain.flange_rows(key), tuple(jac))
+            self._frames = link_frames(key)
+            self._kin = (chain.flange_rows(key), wire_jacobian(self._frames))
             self._kin_q = key
         if key != self._model_q and (self._model_q is None
                                      or self._clock_s - self._model_s >= MODEL_PERIOD_S):
-            gravity, mass = dynamics(kinematics.joint_frames(key))
+            gravity, mass = link_dynamics(self._frames)  # the frames of key, just above
             self._model = (tuple(gravity.tolist()), tuple(mass.ravel().tolist()))
             self._model_q = key
             self._model_s = self._clock_s

@@ -161,8 +161,14 @@ class LinkStats:
         self.miss_counter = 0
         self.answered_total = 0
         self.consecutive_misses = 0
+        #: The answered and the missed fraction of the window (0 while it is empty).
+        self.answer_rate = 0.0
+        self.miss_rate = 0.0
+        #: The mean latency of the answered cycles in the window, s.
+        self.latency_s = 0.0
+        #: The mean absolute deviation of those latencies, s.
+        self.jitter_s = 0.0
         self.quality = FriQuality.UNACCEPTABLE
-        self._jitter_s = 0.0
         # Cycles in a row in which the raw grade was at least BAD, OK, PERFECT.
         self._good_runs = [0, 0, 0, 0]
 
@@ -183,7 +189,7 @@ class LinkStats:
         else:
             self._samples += 1
         if answered:
-            if not math.isfinite(latency_s) or latency_s < 0.0:
+            if not 0.0 <= latency_s < math.inf:  # NaN fails every comparison
                 raise ValueError(f'latency {latency_s} s must be finite and not negative')
             self._n_answered += 1
             self._latency_sum += latency_s
@@ -201,28 +207,28 @@ class LinkStats:
             # Recompute the running sum now and then so rounding errors cannot pile up.
             self._latency_sum = math.fsum(self._latency)
             self._since_resum = 0
-        if self._samples < window or self._since_resum % JITTER_EVERY == 0:
+        samples, n = self._samples, self._n_answered
+        self.answer_rate = rate = n / samples
+        self.miss_rate = 1.0 - rate
+        self.latency_s = latency = max(0.0, self._latency_sum / n) if n else 0.0
+        if samples < window or self._since_resum % JITTER_EVERY == 0:
             # One pass over the window; a full window changes little in a few cycles, so it
             # is refreshed every JITTER_EVERY cycles to keep a cycle cheap.
-            self._jitter_s = self._compute_jitter()
-        self._regrade(self._raw_grade())
-        return self.quality
-
-    def _raw_grade(self) -> int:
-        """Return :func:`grade_quality` of the window as an int, without the call overhead."""
-        t = self._thresholds
-        samples, n = self._samples, self._n_answered
-        rate = n / samples if samples else 0.0
+            self.jitter_s = self._compute_jitter()
+        # The grade as grade_quality gives it, without the call and attribute lookups.
+        t, jitter = self._thresholds, self.jitter_s
         if samples < t.min_samples or not rate >= t.bad_answer_rate:
-            return 0
-        latency, jitter = self.latency_s, self._jitter_s
-        if (rate >= t.perfect_answer_rate and latency <= self._perfect_latency_s
-                and jitter <= self._perfect_jitter_s):
-            return 3
-        if (rate >= t.ok_answer_rate and latency <= self._ok_latency_s
-                and jitter <= self._ok_jitter_s):
-            return 2
-        return 1
+            raw = 0
+        elif (rate >= t.perfect_answer_rate and latency <= self._perfect_latency_s
+              and jitter <= self._perfect_jitter_s):
+            raw = 3
+        elif (rate >= t.ok_answer_rate and latency <= self._ok_latency_s
+              and jitter <= self._ok_jitter_s):
+            raw = 2
+        else:
+            raw = 1
+        self._regrade(raw)
+        return self.quality
 
     def _regrade(self, raw: int) -> None:
         """Report the best grade that the raw grade has met for ``upgrade_cycles`` in a row."""
@@ -249,29 +255,8 @@ class LinkStats:
         """Return the number of cycles in the window (at most the window size)."""
         return self._samples
 
-    @property
-    def answer_rate(self) -> float:
-        """Return the answered fraction of the window (0 while it is empty)."""
-        return self._n_answered / self._samples if self._samples else 0.0
-
-    @property
-    def miss_rate(self) -> float:
-        """Return the missed fraction of the window (0 while it is empty)."""
-        return 1.0 - self.answer_rate if self._samples else 0.0
-
-    @property
-    def latency_s(self) -> float:
-        """Return the mean latency of the answered cycles in the window, s."""
-        n = self._n_answered
-        return max(0.0, self._latency_sum / n) if n else 0.0
-
-    @property
-    def jitter_s(self) -> float:
-        """Return the mean absolute deviation of those latencies, s."""
-        return self._jitter_s
-
     def snapshot(self) -> LinkSnapshot:
         """Return the current statistics as an immutable tuple."""
-        return LinkSnapshot(self.answer_rate, self.latency_s, self._jitter_s, self.miss_rate,
+        return LinkSnapshot(self.answer_rate, self.latency_s, self.jitter_s, self.miss_rate,
                             self.miss_counter, self.consecutive_misses, self._samples,
                             self.quality)

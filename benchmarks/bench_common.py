@@ -6,9 +6,15 @@ Shared pieces of the benchmarks: the simulator process, the echo floor, CPU and 
 Latency is what the simulator measures: from its ``sendto`` of a measurement to the arrival
 of the answer at its socket (kernel timestamp). The columns ``read med``/``read p99`` show
 how much later the simulator process itself got to read datagrams (its own wake-up),
-which is not billed to the remote. Every benchmark holds the same CPU wake-up limit
-(``--cpu-wake-latency-us``, the loop's default) for all its runs, the echo floor included,
-so each comparison is made on the same machine settings.
+which is not billed to the remote. ``overrun`` and ``krc cost`` are the simulated KRC's own
+clock: deadlines it skipped because it sent too late (``loop.overruns``, of ``cycles`` +
+``overrun`` deadlines) and the median time from its wake-up to the send
+(``loop.cycle_cost_us``; ``krc cpu``, ``loop.cycle_cpu_us``, is the same span in the
+simulator's CPU time, without the time a remote of higher priority woken by the send ran
+first); a KRC that misses its clock makes every other figure doubtful.
+Every benchmark holds the same CPU wake-up limit (``--cpu-wake-latency-us``, the loop's
+default) for all its runs, the echo floor included, so each comparison is made on the same
+machine settings.
 """
 
 from __future__ import annotations
@@ -141,16 +147,20 @@ def percentiles(values: list[float]) -> dict[str, float]:
 
 
 HEADER = (f'{"run":34s} {"median":>8s} {"p99":>8s} {"p99.9":>8s} {"max":>8s} '
-          f'{"missed":>7s} {"cycles":>7s} {"cpu%":>6s} {"read med":>8s} {"read p99":>8s}')
+          f'{"missed":>7s} {"cycles":>7s} {"cpu%":>6s} {"read med":>8s} {"read p99":>8s} '
+          f'{"overrun":>7s} {"krc cost":>8s} {"krc cpu":>7s}')
 
 
 def row(name: str, summary: dict) -> str:
-    """Format the simulator's latency figures of one run (us) with misses and CPU."""
+    """Format one run: latency (us), misses, CPU, the KRC's read delay, overruns and cost."""
     lat = summary['latency_us']
-    read = summary['loop']['read_delay_us']
+    loop = summary['loop']
+    read = loop['read_delay_us']
     return (f'{name:34s} {lat["median"]:8.1f} {lat["p99"]:8.1f} {lat["p999"]:8.1f} '
             f'{lat["max"]:8.1f} {summary["missed"]:7d} {summary["cycles_sent"]:7d} '
-            f'{summary.get("cpu_percent", 0.0):6.1f} {read["median"]:8.1f} {read["p99"]:8.1f}')
+            f'{summary.get("cpu_percent", 0.0):6.1f} {read["median"]:8.1f} {read["p99"]:8.1f} '
+            f'{loop["overruns"]:7d} {loop["cycle_cost_us"]["median"]:8.1f} '
+            f'{loop["cycle_cpu_us"]["median"]:7.1f}')
 
 
 def ratios(name: str, run: dict, floor: dict) -> str:

@@ -12,7 +12,9 @@ segments of the same run:
   mirror rule, as the bridge does outside motion.
 
 It prints the latency the simulator measured (median, p99, p99.9, max), missed answers and
-the CPU use of the remote for each, and the ratios endpoint / echo.
+the CPU use of the remote for each, the simulator's own clock (deadlines it skipped,
+``loop.overruns``, and its median cycle cost, ``loop.cycle_cost_us``), and the ratios
+endpoint / echo.
 
 Usage: ``python benchmarks/bench_endpoint.py --seconds 20 --segments 2``
 """

@@ -81,7 +81,10 @@ class RobotSimulator:
         self._thread: threading.Thread | None = None
         self._ran = False
         self._t0_ns = 0
+        #: Wake-up to send, wall clock (with any time a remote woken by the send ran first).
         self.cycle_cost = Histogram()
+        #: The same span in this thread's CPU time: what the cycle's work itself costs.
+        self.cycle_cpu = Histogram()
         self.wake_lateness = Histogram()
         self.read_delay = Histogram()
         self.loop_counters = {'overruns': 0, 'dropped_cmd': 0, 'send_errors': 0,
@@ -190,30 +193,37 @@ class RobotSimulator:
         next_ns = t0
         write = protocol.MeasurementWriter().write  # one reused buffer, changed fields only
         direct = network.transparent  # no network faults: send at once, no queue, no copy
-        perf_ns = time.perf_counter_ns
+        sock, remote = self._sock, self._remote
+        perf_ns, cpu_ns = time.perf_counter_ns, time.thread_time_ns
         while not self._stop_requested and (end_ns is None or next_ns < end_ns):
             self._wait_until(next_ns)
             self._drain()  # an answer that arrived in time counts, however late we woke
-            now = perf_ns()
+            now, cpu = perf_ns(), cpu_ns()
             with self._lock:
                 packet = core.step(now)
                 data = write(packet)
                 sent = perf_ns()
                 core.mark_sent(sent)
             if direct:
-                self._sendto(data)
+                try:
+                    sock.sendto(data, remote)
+                except OSError:
+                    self.loop_counters['send_errors'] += 1
             else:
                 network.submit(sent, packet.timestamp, bytes(data))
                 self._send_due(sent)
             # The cost is the wake-up to the send; the bookkeeping comes after it.
             self.cycle_cost.add((perf_ns() - now) * 1e-9)
+            self.cycle_cpu.add((cpu_ns() - cpu) * 1e-9)
             self.wake_lateness.add((now - next_ns) * 1e-9)
             if core.closed:
                 break
             next_ns += period_ns
-            # Leave the remote at least half a cycle to answer: if this send was that late,
-            # skip deadlines (keeping the grid, so the schedule never drifts).
-            behind = perf_ns() - (next_ns - half_period_ns)
+            # Leave the remote at least half a cycle to answer: if this measurement went out
+            # that late, skip deadlines (keeping the grid, so the schedule never drifts). It
+            # is judged by its send time: a remote of higher priority that the send woke and
+            # that ran before this process got the CPU back did not make the send late.
+            behind = sent - (next_ns - half_period_ns)
             if behind > 0:
                 skipped = behind // period_ns + 1
                 next_ns += skipped * period_ns
@@ -318,6 +328,7 @@ class RobotSimulator:
                        'send_errors': self.loop_counters['send_errors'],
                        'receive_errors': self.loop_counters['receive_errors'],
                        'cycle_cost_us': self.cycle_cost.summary_us(),
+                       'cycle_cpu_us': self.cycle_cpu.summary_us(),
                        'wake_lateness_us': self.wake_lateness.summary_us(),
                        'kernel_timestamps': self.kernel_timestamps,
                        'read_delay_us': self.read_delay.summary_us()}

@@ -245,7 +245,8 @@ class MeasurementPacket(NamedTuple):
     arrays are in FRI order A1, A2, E1, A3, A4, A5, A6. ``state``, ``quality`` and
     ``control`` are decoded as :class:`FriState`, :class:`FriQuality` and
     :class:`FriControl`; a value outside its enum (no KRC sends one) stays the plain int,
-    so name them with :func:`lwr4_fri_bridge.robot_types.enum_name`.
+    as :func:`~lwr4_fri_bridge.robot_types.wire_enum` would give it, so name them with
+    :func:`~lwr4_fri_bridge.robot_types.enum_name`.
     """
 
     send_seq_count: int = 0

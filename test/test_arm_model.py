@@ -7,7 +7,7 @@ import math
 from lwr4_fri_bridge import kinematics
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 from lwr4_fri_bridge.sim.arm_model import (ArmModel, dynamics, link_dynamics, link_frames,
-                                           LINK_MASSES_KG, relative_rows, SERVO_TIME_CONSTANT_S,
+                                           LINK_MASSES_KG, SERVO_TIME_CONSTANT_S,
                                            wire_jacobian)
 import numpy as np
 import pytest
@@ -73,15 +73,6 @@ def test_cycle_kinematics_are_the_kinematics_module_numbers_exactly():
         for ours, theirs in zip(link_dynamics(link_frames(q)),
                                 dynamics(kinematics.joint_frames(q))):
             np.testing.assert_array_equal(ours, theirs)
-
-
-def test_relative_rows_is_inverse_times():
-    """relative_rows(a, b) is inv(A) @ B."""
-    a = kinematics.forward_kinematics(Q0)
-    b = kinematics.forward_kinematics(np.array(Q0) + 0.2)
-    rel = np.vstack((np.reshape(relative_rows(tuple(a[:3].ravel()), tuple(b[:3].ravel())),
-                                (3, 4)), [0, 0, 0, 1]))
-    np.testing.assert_allclose(rel, np.linalg.inv(a) @ b, atol=1e-12)
 
 
 def test_rejects_a_start_outside_the_limits():

@@ -11,6 +11,9 @@ from lwr4_fri_bridge.kinematics import (all_solutions, DEFAULT_WEIGHTS, DH_ALPHA
                                         inverse_kinematics_batch, jacobian, joint_frames,
                                         matrix_from_kuka, rotation_from_abc, solution_family,
                                         target_rows)
+from lwr4_fri_bridge.kinematics.frames import (compose_frames, frame_from_matrix, IDENTITY_FRAME,
+                                               matrix_from_frame, normalised_frame, relative_frame,
+                                               rigid_frame)
 from lwr4_fri_bridge.kinematics.srs import BLEND_FAR_M, wrap_angle
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 import numpy as np
@@ -581,3 +584,53 @@ def test_batch_accepts_one_family_per_pose():
     np.testing.assert_allclose(result.q, configs, atol=1e-9)
     with pytest.raises(ValueError, match='family'):
         inverse_kinematics_batch(poses, np.zeros(7), family=np.zeros((200, 3)))
+
+
+# -- 12-float frames ------------------------------------------------------------------------
+
+
+def test_frame_converters_round_trip():
+    """A matrix to Frame12 and back is exact; the frame holds the top three rows row-major."""
+    rng = np.random.default_rng(7)
+    for q in _random_q(rng, 20):
+        pose = forward_kinematics(q)
+        frame = frame_from_matrix(pose)
+        assert len(frame) == 12 and all(type(v) is float for v in frame)
+        assert frame == tuple(pose[:3].ravel())
+        assert np.array_equal(np.array(matrix_from_frame(frame)), pose)
+        assert frame_from_matrix(matrix_from_frame(frame)) == frame
+    assert frame_from_matrix(np.eye(4)) == IDENTITY_FRAME
+
+
+def test_compose_and_relative_frames_are_the_matrix_products():
+    """compose_frames(a, b) is A @ B and relative_frame(a, b) is inv(A) @ B."""
+    rng = np.random.default_rng(8)
+    for qa, qb in zip(_random_q(rng, 10), _random_q(rng, 10)):
+        a, b = forward_kinematics(qa), forward_kinematics(qb)
+        fa, fb = frame_from_matrix(a), frame_from_matrix(b)
+        np.testing.assert_allclose(matrix_from_frame(compose_frames(fa, fb)), a @ b,
+                                   atol=1e-12)
+        np.testing.assert_allclose(matrix_from_frame(relative_frame(fa, fb)),
+                                   np.linalg.inv(a) @ b, atol=1e-12)
+        assert compose_frames(fa, IDENTITY_FRAME) == pytest.approx(fa, abs=1e-15)
+
+
+def test_rigid_frame_is_strict_and_normalised_frame_repairs_rounding():
+    """A transform off by 1e-7 fails the strict check and is re-orthonormalised by the other."""
+    pose = matrix_from_kuka((500.0, 100.0, 600.0, 30.0, -20.0, 100.0))
+    assert rigid_frame(pose, 'goal') == frame_from_matrix(pose)
+    rounded = pose.copy()
+    rounded[0, 0] += 1e-7
+    with pytest.raises(ValueError, match='goal must be a finite rigid transform'):
+        rigid_frame(rounded, 'goal')
+    repaired = np.array(matrix_from_frame(normalised_frame(rounded, 'goal')))
+    np.testing.assert_allclose(repaired[:3, :3].T @ repaired[:3, :3], np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(repaired, pose, atol=1e-7)
+    with pytest.raises(ValueError, match='goal must be a 4x4 transform'):
+        rigid_frame(pose[:3], 'goal')
+    with pytest.raises(ValueError, match='goal must be a 4x4 transform'):
+        normalised_frame(pose[:3], 'goal')
+    sheared = pose.copy()
+    sheared[0, 1] += 0.1
+    with pytest.raises(ValueError, match='orthonormal'):
+        normalised_frame(sheared, 'goal')

@@ -11,6 +11,8 @@ The public facade: import every kinematics name from here.
   :mod:`lwr4_fri_bridge.kinematics.solve` (choice of branch),
   :mod:`lwr4_fri_bridge.kinematics.elbow_intervals` (feasible psi intervals) and
   :mod:`lwr4_fri_bridge.kinematics.batch` (many poses at once);
+- 12-float ``[R|p]`` frames (:data:`Frame12`), their converters to and from 4x4 matrices and
+  their products: :mod:`lwr4_fri_bridge.kinematics.frames`;
 - pose conversions (KUKA X, Y, Z, A, B, C and quaternions): :mod:`lwr4_fri_bridge.kinematics.pose`;
 - named tools and the world offset from configuration: :mod:`lwr4_fri_bridge.kinematics.tools`.
 """
@@ -19,6 +21,7 @@ from lwr4_fri_bridge.kinematics.batch import BatchSolution, inverse_kinematics_b
 from lwr4_fri_bridge.kinematics.chain import (DH_A, DH_ALPHA, DH_D, forward_kinematics, jacobian,
                                               joint_frames)
 from lwr4_fri_bridge.kinematics.elbow_intervals import feasible_intervals
+from lwr4_fri_bridge.kinematics.frames import Frame12, frame_from_matrix, matrix_from_frame
 from lwr4_fri_bridge.kinematics.pose import (abc_from_rotation, kuka_from_matrix, matrix_from_kuka,
                                              matrix_from_quaternion, matrix_from_xyzabc,
                                              quaternion_from_matrix, rotation_from_abc,
@@ -31,10 +34,11 @@ from lwr4_fri_bridge.kinematics.tools import load_tool_config, tool_config_from_
 
 __all__ = [
     'BatchSolution', 'DEFAULT_WEIGHTS', 'DH_A', 'DH_ALPHA', 'DH_D', 'FAMILIES', 'Family',
-    'REACH_M', 'Solution', 'ToolConfig', 'abc_from_rotation', 'all_solutions', 'best_solution',
-    'elbow_angle', 'feasible_intervals', 'forward_kinematics', 'geometry', 'inverse_kinematics',
-    'inverse_kinematics_batch', 'jacobian', 'joint_frames', 'kuka_from_matrix',
-    'load_tool_config', 'matrix_from_kuka', 'matrix_from_quaternion', 'matrix_from_xyzabc',
-    'quaternion_from_matrix', 'rotation_from_abc', 'solution_family', 'target_rows',
-    'tool_config_from_params', 'xyzabc_from_matrix',
+    'Frame12', 'REACH_M', 'Solution', 'ToolConfig', 'abc_from_rotation', 'all_solutions',
+    'best_solution', 'elbow_angle', 'feasible_intervals', 'forward_kinematics',
+    'frame_from_matrix', 'geometry', 'inverse_kinematics', 'inverse_kinematics_batch', 'jacobian',
+    'joint_frames', 'kuka_from_matrix', 'load_tool_config', 'matrix_from_frame',
+    'matrix_from_kuka', 'matrix_from_quaternion', 'matrix_from_xyzabc', 'quaternion_from_matrix',
+    'rotation_from_abc', 'solution_family', 'target_rows', 'tool_config_from_params',
+    'xyzabc_from_matrix',
 ]

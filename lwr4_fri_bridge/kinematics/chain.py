@@ -31,6 +31,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 import math
 
+from lwr4_fri_bridge.kinematics.frames import (compose_frames, Frame12, matrix_from_frame,
+                                               rigid_frame)
 from lwr4_fri_bridge.robot_types import FloatArray, N_JOINTS
 import numpy as np
 
@@ -45,8 +47,6 @@ D_BS = DH_D[0]   # base to shoulder centre
 D_SE = DH_D[2]   # shoulder centre to elbow (upper arm)
 D_EW = DH_D[4]   # elbow to wrist centre (forearm)
 D_WF = DH_D[6]   # wrist centre to flange
-
-Rows = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
 
 
 def joint_floats(q: Sequence[float] | FloatArray) -> tuple[float, ...]:
@@ -69,36 +69,7 @@ def joint_floats(q: Sequence[float] | FloatArray) -> tuple[float, ...]:
     return floats
 
 
-def tool_rows(tool: Sequence[Sequence[float]] | FloatArray | None) -> Rows | None:
-    """
-    Return a flange-to-tool transform as 12 floats (3x4 row-major), or None for the flange.
-
-    :param tool: 4x4 homogeneous transform flange -> tool (metres), or None
-    :raises ValueError: if ``tool`` is not a finite 4x4 rigid transform
-    """
-    if tool is None:
-        return None
-    rows = tool.tolist() if isinstance(tool, np.ndarray) else tool
-    try:
-        flat = tuple(float(v) for row in rows for v in row)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f'tool must be a 4x4 transform, got {tool!r}') from err
-    if len(flat) != 16 or flat[12:] != (0.0, 0.0, 0.0, 1.0):
-        raise ValueError(f'tool must be a 4x4 transform with last row 0 0 0 1, got {tool!r}')
-    r00, r01, r02, _, r10, r11, r12, _, r20, r21, r22, _ = flat[:12]
-    # Orthonormal columns and det = +1 (the third column is the cross product of the first two).
-    err = (abs(r00 * r00 + r10 * r10 + r20 * r20 - 1.0)
-           + abs(r01 * r01 + r11 * r11 + r21 * r21 - 1.0)
-           + abs(r00 * r01 + r10 * r11 + r20 * r21)
-           + abs(r10 * r21 - r20 * r11 - r02) + abs(r20 * r01 - r00 * r21 - r12)
-           + abs(r00 * r11 - r10 * r01 - r22))
-    if not err < 1e-9:
-        raise ValueError(f'tool must be a finite rigid transform (orthonormal rotation, '
-                         f'det +1), got {tool!r}')
-    return flat[:12]  # type: ignore[return-value]
-
-
-def _frames(q: tuple[float, ...]) -> list[Rows]:
+def _frames(q: tuple[float, ...]) -> list[Frame12]:
     """
     Return frames 1..7 as 12-float tuples (columns x, y, z, then origin p).
 
@@ -150,7 +121,7 @@ def _frames(q: tuple[float, ...]) -> list[Rows]:
             x5 + y5 + z5 + p5, x6 + y6 + z6 + p6, x7 + y7 + z6 + p7]
 
 
-def flange_rows(q: tuple[float, ...]) -> Rows:
+def flange_rows(q: tuple[float, ...]) -> Frame12:
     """
     Return the flange pose as 12 floats, the top three rows of the 4x4 matrix row-major.
 
@@ -180,7 +151,7 @@ def flange_rows(q: tuple[float, ...]) -> Rows:
 
 def _wrist_rows(q: tuple[float, ...], x4x: float, x4y: float, x4z: float, y4x: float,
                 y4y: float, y4z: float, z4x: float, z4y: float, z4z: float,
-                ex: float, ey: float, ez: float) -> Rows:
+                ex: float, ey: float, ez: float) -> Frame12:
     """Continue :func:`flange_rows` from frame 4 (columns and the elbow point E)."""
     c5, s5 = math.cos(q[4]), math.sin(q[4])
     c6, s6 = math.cos(q[5]), math.sin(q[5])
@@ -201,23 +172,6 @@ def _wrist_rows(q: tuple[float, ...], x4x: float, x4y: float, x4z: float, y4x: f
             x7z, y7z, z6z, wz + D_WF * z6z)
 
 
-def compose_rows(a: Rows, b: Rows) -> Rows:
-    """Return the product of two rigid transforms given as 12 floats (3x4 row-major)."""
-    a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23 = a
-    b00, b01, b02, b03, b10, b11, b12, b13, b20, b21, b22, b23 = b
-    return (a00 * b00 + a01 * b10 + a02 * b20, a00 * b01 + a01 * b11 + a02 * b21,
-            a00 * b02 + a01 * b12 + a02 * b22, a00 * b03 + a01 * b13 + a02 * b23 + a03,
-            a10 * b00 + a11 * b10 + a12 * b20, a10 * b01 + a11 * b11 + a12 * b21,
-            a10 * b02 + a11 * b12 + a12 * b22, a10 * b03 + a11 * b13 + a12 * b23 + a13,
-            a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11 + a22 * b21,
-            a20 * b02 + a21 * b12 + a22 * b22, a20 * b03 + a21 * b13 + a22 * b23 + a23)
-
-
-def rows_to_matrix(rows: Rows) -> FloatArray:
-    """Return 12 floats (3x4 row-major) as a 4x4 homogeneous matrix."""
-    return np.array((rows[0:4], rows[4:8], rows[8:12], (0.0, 0.0, 0.0, 1.0)))
-
-
 def forward_kinematics(q: Sequence[float] | FloatArray,
                        tool: Sequence[Sequence[float]] | FloatArray | None = None) -> FloatArray:
     """
@@ -230,8 +184,8 @@ def forward_kinematics(q: Sequence[float] | FloatArray,
     """
     rows = flange_rows(joint_floats(q))
     if tool is not None:
-        rows = compose_rows(rows, tool_rows(tool))  # type: ignore[arg-type]
-    return rows_to_matrix(rows)
+        rows = compose_frames(rows, rigid_frame(tool, 'tool'))
+    return np.array(matrix_from_frame(rows))
 
 
 def joint_frames(q: Sequence[float] | FloatArray) -> FloatArray:
@@ -274,8 +228,8 @@ def jacobian(q: Sequence[float] | FloatArray,
     f7 = frames[6]
     px, py, pz = f7[9], f7[10], f7[11]
     if tool is not None:
-        t = tool_rows(tool)
-        tx, ty, tz = t[3], t[7], t[11]  # type: ignore[index]
+        t = rigid_frame(tool, 'tool')
+        tx, ty, tz = t[3], t[7], t[11]
         # The tool origin in base coordinates: p7 + R7 t (R7 columns are x7, y7, z7).
         px += f7[0] * tx + f7[3] * ty + f7[6] * tz
         py += f7[1] * tx + f7[4] * ty + f7[7] * tz

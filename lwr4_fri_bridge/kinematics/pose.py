@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 import math
 
+from lwr4_fri_bridge.kinematics.frames import Frame12
 from lwr4_fri_bridge.robot_types import FloatArray
 import numpy as np
 
@@ -122,17 +123,18 @@ def kuka_from_matrix(pose: Sequence[Sequence[float]] | FloatArray) -> tuple[floa
     return (x * 1e3, y * 1e3, z * 1e3, math.degrees(a), math.degrees(b), math.degrees(c))
 
 
-def quaternion_from_rows(rows: Sequence[float]) -> tuple[float, float, float, float]:
+def quaternion_from_frame(frame: Frame12) -> tuple[float, float, float, float]:
     """
-    Return the unit quaternion ``(x, y, z, w)``, ``w >= 0``, of a 3x4 row-major frame.
+    Return the unit quaternion ``(x, y, z, w)``, ``w >= 0``, of a 12-float frame.
 
     The scalar fast path (Python floats, no numpy) behind :func:`quaternion_from_matrix`,
     cheap enough to convert every pose published at the FRI rate. Uses the largest of the
     four diagonal combinations (Shepperd's method), so it is accurate for every rotation.
 
-    :param rows: ``[r00 r01 r02 px r10 r11 r12 py r20 r21 r22 pz]`` (the FRI frame layout)
+    :param frame: ``[r00 r01 r02 px r10 r11 r12 py r20 r21 r22 pz]``
+        (:data:`~lwr4_fri_bridge.kinematics.frames.Frame12`, the FRI frame layout)
     """
-    m00, m01, m02, _, m10, m11, m12, _, m20, m21, m22, _ = rows
+    m00, m01, m02, _, m10, m11, m12, _, m20, m21, m22, _ = frame
     trace = m00 + m11 + m22
     if trace >= max(m00, m11, m22):
         s = 2.0 * math.sqrt(max(0.0, 1.0 + trace))
@@ -161,9 +163,9 @@ def quaternion_from_matrix(pose: Sequence[Sequence[float]] | FloatArray
     :raises ValueError: if ``pose`` is not a finite 3x3 or 4x4 array
     """
     r = _matrix(pose)
-    rows = (r[0, 0], r[0, 1], r[0, 2], 0.0, r[1, 0], r[1, 1], r[1, 2], 0.0,
-            r[2, 0], r[2, 1], r[2, 2], 0.0)
-    return quaternion_from_rows(tuple(float(v) for v in rows))
+    frame = (r[0, 0], r[0, 1], r[0, 2], 0.0, r[1, 0], r[1, 1], r[1, 2], 0.0,
+             r[2, 0], r[2, 1], r[2, 2], 0.0)
+    return quaternion_from_frame(tuple(float(v) for v in frame))
 
 
 def matrix_from_quaternion(quaternion: Sequence[float],

@@ -53,7 +53,8 @@ import math
 from typing import NamedTuple
 
 from lwr4_fri_bridge.errors import KinematicsError, UnreachableError
-from lwr4_fri_bridge.kinematics.chain import D_BS, D_EW, D_SE, D_WF, joint_floats, Rows, tool_rows
+from lwr4_fri_bridge.kinematics.chain import D_BS, D_EW, D_SE, D_WF, joint_floats
+from lwr4_fri_bridge.kinematics.frames import Frame12, rigid_frame
 from lwr4_fri_bridge.robot_types import FloatArray, JOINT_NAMES_FRI, JointLimits, N_JOINTS
 
 #: Below this ``|sin|`` of A2 or A5 the shoulder or wrist counts as singular (seed rule).
@@ -127,7 +128,7 @@ class Geometry(NamedTuple):
     c4: float                       # cos |A3|
     s4: float                       # sin |A3|
     rho: float                      # distance of W from the A1 axis, m
-    target: Rows                    # flange pose, 3x4 row-major
+    target: Frame12                 # flange pose, 3x4 row-major
 
 
 def reference_direction(ux: float, uy: float, uz: float) -> tuple[float, float, float]:
@@ -151,7 +152,7 @@ def reference_direction(ux: float, uy: float, uz: float) -> tuple[float, float, 
 
 
 def target_rows(pose: Sequence[Sequence[float]] | FloatArray,
-                tool: Sequence[Sequence[float]] | FloatArray | None) -> Rows:
+                tool: Sequence[Sequence[float]] | FloatArray | None) -> Frame12:
     """
     Return the flange pose for a tool pose, as 12 floats (3x4 row-major).
 
@@ -159,15 +160,12 @@ def target_rows(pose: Sequence[Sequence[float]] | FloatArray,
     :param tool: 4x4 transform flange -> tool, or None for the flange
     :raises ValueError: if a transform is not a finite rigid 4x4 matrix
     """
-    try:
-        rows = tool_rows(pose)
-    except ValueError as err:
-        raise ValueError(str(err).replace('tool', 'pose', 1)) from err
+    rows = rigid_frame(pose, 'pose')
     if tool is None:
-        return rows  # type: ignore[return-value]
-    t = tool_rows(tool)
-    a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23 = rows  # type: ignore[misc]
-    t00, t01, t02, t03, t10, t11, t12, t13, t20, t21, t22, t23 = t  # type: ignore[misc]
+        return rows
+    t = rigid_frame(tool, 'tool')
+    a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23 = rows
+    t00, t01, t02, t03, t10, t11, t12, t13, t20, t21, t22, t23 = t
     # pose * inverse(tool): the inverse tool rotation is the transpose, its origin -R^T p.
     i03 = -(t00 * t03 + t10 * t13 + t20 * t23)
     i13 = -(t01 * t03 + t11 * t13 + t21 * t23)
@@ -180,7 +178,7 @@ def target_rows(pose: Sequence[Sequence[float]] | FloatArray,
             a20 * t20 + a21 * t21 + a22 * t22, a20 * i03 + a21 * i13 + a22 * i23 + a23)
 
 
-def geometry(rows: Rows) -> Geometry:
+def geometry(rows: Frame12) -> Geometry:
     """
     Return the arm triangle for a flange pose.
 

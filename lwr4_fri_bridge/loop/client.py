@@ -25,6 +25,7 @@ from typing import Callable
 
 from lwr4_fri_bridge import kinematics
 from lwr4_fri_bridge.errors import BridgeError, MotionError
+from lwr4_fri_bridge.kinematics.frames import Frame12, frame_from_matrix, matrix_from_frame
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Request, RequestKind, Snapshot
@@ -32,12 +33,10 @@ from lwr4_fri_bridge.loop.transport import Listener, ProcessTransport, ThreadTra
 from lwr4_fri_bridge.motion import cartesian_step, MotionLimits, plan_linear, Setpoint
 from lwr4_fri_bridge.motion.common import check_within
 from lwr4_fri_bridge.motion.trajectory import plan_trajectory
-from lwr4_fri_bridge.motion.transforms import rows_from_matrix, rows_matrix
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, N_JOINTS
 
 #: Poses in the path returned with a PTP or LIN goal.
 PATH_SAMPLES = 25
-Rows = tuple[float, ...]
 
 
 class LoopClient:
@@ -149,7 +148,7 @@ class LoopClient:
 
     def move_pose(self, pose: object, *, tool: str | None = None,
                   elbow_angle: float | None = None, with_path: bool = False
-                  ) -> MotionHandle | tuple[MotionHandle, list[Rows]]:
+                  ) -> MotionHandle | tuple[MotionHandle, list[Frame12]]:
         """
         Move PTP to a Cartesian pose: IK at the goal, then a joint move.
 
@@ -172,11 +171,11 @@ class LoopClient:
         for k in range(PATH_SAMPLES):
             w = k / (PATH_SAMPLES - 1)
             qk = [a + w * (b - a) for a, b in zip(seed, q)]
-            path.append(rows_from_matrix(kinematics.forward_kinematics(qk, tool_matrix)))
+            path.append(frame_from_matrix(kinematics.forward_kinematics(qk, tool_matrix)))
         return handle, path
 
     def move_linear(self, pose: object, *, tool: str | None = None, with_path: bool = False
-                    ) -> MotionHandle | tuple[MotionHandle, list[Rows]]:
+                    ) -> MotionHandle | tuple[MotionHandle, list[Frame12]]:
         """
         Move the TCP on a straight line (orientation by slerp) to ``pose``.
 
@@ -197,7 +196,7 @@ class LoopClient:
         handle = self._post(RequestKind.MOVE_LINEAR, motion)
         if not with_path:
             return handle
-        path = [rows_from_matrix(motion.pose_at(k / (PATH_SAMPLES - 1)))
+        path = [frame_from_matrix(motion.pose_at(k / (PATH_SAMPLES - 1)))
                 for k in range(PATH_SAMPLES)]
         return handle, path
 
@@ -327,7 +326,7 @@ class LoopClient:
         if name not in self.config.tools:
             raise ValueError(f'unknown tool {name!r}; known tools: {sorted(self.config.tools)}')
         rows = self.config.tools[name]
-        return None if rows is None else rows_matrix(rows)
+        return None if rows is None else matrix_from_frame(rows)
 
     def _check_range(self, goal: tuple[float, ...]) -> None:
         """Raise JointLimitError unless ``goal`` (finite floats) is within the motion range."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from lwr4_fri_bridge.kinematics.frames import Frame12
 from lwr4_fri_bridge.motion import MotionLimits
 
 
@@ -55,7 +56,7 @@ class LoopConfig:
     command_mode_timeout_s: float = 5.0
     velocity_cutoff_hz: float = 30.0
     limits: MotionLimits = field(default_factory=MotionLimits.default)
-    tools: dict[str, tuple[float, ...] | None] = field(
+    tools: dict[str, Frame12 | None] = field(
         default_factory=lambda: {'flange': None})
     active_tool: str = 'flange'
     jog_timeout_s: float = 0.1

@@ -41,6 +41,7 @@ from lwr4_fri_bridge.fri import handshake
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
 from lwr4_fri_bridge.kinematics import chain
+from lwr4_fri_bridge.kinematics.frames import compose_frames
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.executor import MotionExecutor
 from lwr4_fri_bridge.loop.goals import GoalBook
@@ -420,7 +421,7 @@ class ControlLoop:
         flange = chain.flange_rows(q)
         executor = self._executor
         tool = executor.tool
-        tcp = flange if tool is None else chain.compose_rows(flange, tool)
+        tcp = flange if tool is None else compose_frames(flange, tool)
         stats = self._endpoint.stats
         self._cycle += 1
         self._outlet(Snapshot(

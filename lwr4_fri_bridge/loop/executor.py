@@ -25,6 +25,7 @@ from __future__ import annotations
 from typing import Any, Callable, NamedTuple, Sequence
 
 from lwr4_fri_bridge.errors import BridgeError, MotionError
+from lwr4_fri_bridge.kinematics.frames import matrix_from_frame
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.goals import GoalBook
 from lwr4_fri_bridge.loop.messages import GoalStatus, MotionKind, Request, RequestKind
@@ -32,7 +33,6 @@ from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointM
                                     LinearMotion, Motion, MotionLimits, Setpoint)
 from lwr4_fri_bridge.motion.common import check_planned_start
 from lwr4_fri_bridge.motion.trajectory import TrajectoryPlan
-from lwr4_fri_bridge.motion.transforms import rows_matrix
 from lwr4_fri_bridge.robot_types import N_JOINTS
 
 Joints = tuple[float, ...]
@@ -336,7 +336,7 @@ class MotionExecutor:
                              start: Setpoint) -> Motion:
         twist, frame = payload
         motion = CartesianJog(self._limits, self._dt, start, frame=frame,
-                              tool=None if self.tool is None else rows_matrix(self.tool),
+                              tool=None if self.tool is None else matrix_from_frame(self.tool),
                               override=self.override,
                               timeout_s=self.config.jog_timeout_s)
         motion.command(twist)

@@ -14,14 +14,14 @@ import math
 
 from lwr4_fri_bridge.errors import KinematicsError, MotionError
 from lwr4_fri_bridge.kinematics import elbow_angle, forward_kinematics, inverse_kinematics
+from lwr4_fri_bridge.kinematics.frames import matrix_from_frame, normalised_frame
 from lwr4_fri_bridge.motion.common import (check_dt, check_override, joint_vector, MotionLimits,
                                            MotionState, Setpoint, speed_for_distance,
                                            stop_distance)
 from lwr4_fri_bridge.motion.guard import CommandGuard, GuardRule
 from lwr4_fri_bridge.motion.joint import JointMotionBase
 from lwr4_fri_bridge.motion.planner import Planner, PlanStatus
-from lwr4_fri_bridge.motion.transforms import (compose_rotvec, pose_rows, rows_matrix,
-                                               soft_joint_limits)
+from lwr4_fri_bridge.motion.transforms import compose_rotvec, soft_joint_limits
 from lwr4_fri_bridge.robot_types import FloatArray, N_JOINTS
 import numpy as np
 from ruckig import ControlInterface, Synchronization
@@ -210,8 +210,9 @@ class CartesianJog:
                                   'first)')
         else:
             q0 = joint_vector(start, 'start position')
-        self._tool_list = None if tool is None else rows_matrix(pose_rows(tool, 'tool'))
-        self._pose = pose_rows(forward_kinematics(q0, self._tool_list), 'start pose')
+        self._tool_list = (None if tool is None
+                           else matrix_from_frame(normalised_frame(tool, 'tool')))
+        self._pose = normalised_frame(forward_kinematics(q0, self._tool_list), 'start pose')
         if elbow is not None and not math.isfinite(elbow):
             raise ValueError(f'elbow angle must be finite, got {elbow!r}')
         self.elbow = elbow_angle(q0) if elbow is None else float(elbow)
@@ -259,7 +260,7 @@ class CartesianJog:
     @property
     def pose(self) -> FloatArray:
         """Return the TCP pose the jog commands (the last solved one), 4x4."""
-        return np.array(rows_matrix(self._pose))
+        return np.array(matrix_from_frame(self._pose))
 
     # -- commands ------------------------------------------------------------------------
 
@@ -346,7 +347,7 @@ class CartesianJog:
             if d != _NO_MOTION:
                 pose = compose_rotvec(self._pose, d[0:3], d[3:6], self._tool_frame)
                 try:
-                    q = inverse_kinematics(rows_matrix(pose), self._q, tool=self._tool_list,
+                    q = inverse_kinematics(matrix_from_frame(pose), self._q, tool=self._tool_list,
                                            elbow_angle=self.elbow,
                                            limits=self._ik_limits).tolist()
                 except KinematicsError as err:
@@ -381,7 +382,7 @@ class CartesianJog:
         self._q = q
         self._v = [0.0] * N_JOINTS
         self._a = [0.0] * N_JOINTS
-        self._pose = pose_rows(forward_kinematics(q, self._tool_list), 'pose')
+        self._pose = normalised_frame(forward_kinematics(q, self._tool_list), 'pose')
         self._reset_cart()
 
     def _reset_cart(self) -> None:

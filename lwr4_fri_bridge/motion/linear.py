@@ -33,14 +33,15 @@ import math
 from lwr4_fri_bridge.errors import JointLimitError, KinematicsError, MotionError, UnreachableError
 from lwr4_fri_bridge.kinematics import (elbow_angle, forward_kinematics, inverse_kinematics,
                                         solution_family)
+from lwr4_fri_bridge.kinematics.frames import (frame_from_matrix, matrix_from_frame,
+                                               normalised_frame)
 from lwr4_fri_bridge.motion.common import (check_dt, check_override, check_within, joint_vector,
                                            MotionLimits, MotionState, Setpoint)
 from lwr4_fri_bridge.motion.joint import TIGHTEN_EVERY
 from lwr4_fri_bridge.motion.planner import Planner, PlanStatus
-from lwr4_fri_bridge.motion.transforms import (axis_angle_matrix, make_rows, mat_mul, mat_vec,
-                                               matrix_rotvec, pose_rows, rotation, rotvec_matrix,
-                                               rows_from_matrix, rows_matrix, soft_joint_limits,
-                                               translation, transpose)
+from lwr4_fri_bridge.motion.transforms import (axis_angle_matrix, make_frame, mat_mul, mat_vec,
+                                               matrix_rotvec, rotation, rotvec_matrix,
+                                               soft_joint_limits, translation, transpose)
 from lwr4_fri_bridge.robot_types import FloatArray, JOINT_NAMES_FRI, N_JOINTS
 import numpy as np
 from ruckig import ControlInterface, Synchronization
@@ -123,11 +124,11 @@ class LinearMotion:
         else:
             q0 = joint_vector(start, 'start position')
         check_within(q0, limits.lower, limits.upper, 'LIN start')
-        self._tool = None if tool is None else np.array(pose_rows(tool, 'tool')
-                                                        + (0.0, 0.0, 0.0, 1.0)).reshape(4, 4)
+        self._tool = (None if tool is None
+                      else np.array(matrix_from_frame(normalised_frame(tool, 'tool'))))
         self._tool_list = None if self._tool is None else self._tool.tolist()
-        goal_rows = pose_rows(goal, 'LIN goal')
-        start_rows = rows_from_matrix(forward_kinematics(q0, self._tool))
+        goal_rows = normalised_frame(goal, 'LIN goal')
+        start_rows = frame_from_matrix(forward_kinematics(q0, self._tool))
         if elbow is not None and not math.isfinite(elbow):
             raise ValueError(f'elbow angle must be finite, got {elbow!r}')
         self.elbow = elbow_angle(q0) if elbow is None else float(elbow)
@@ -146,8 +147,8 @@ class LinearMotion:
         self._axis = (rx / self.angle, ry / self.angle, rz / self.angle) if self.angle > 0.0 \
             else (1.0, 0.0, 0.0)
         self.length = math.sqrt(sum(d * d for d in self._dp))
-        self.start_pose = np.array(rows_matrix(start_rows))
-        self.goal_pose = np.array(rows_matrix(goal_rows))
+        self.start_pose = np.array(matrix_from_frame(start_rows))
+        self.goal_pose = np.array(matrix_from_frame(goal_rows))
         self._q_start = q0
         self._q = list(q0)
         self._v = [0.0] * N_JOINTS
@@ -200,11 +201,11 @@ class LinearMotion:
 
     # -- geometry -----------------------------------------------------------------------
 
-    def _pose_rows(self, s: float) -> tuple[float, ...]:
+    def _frame_at(self, s: float) -> tuple[float, ...]:
         """Return the TCP pose at path fraction ``s`` (0..1) as 12 floats."""
         p0, dp = self._p0, self._dp
         r = mat_mul(self._r0, axis_angle_matrix(*self._axis, s * self.angle))
-        return make_rows(r, (p0[0] + s * dp[0], p0[1] + s * dp[1], p0[2] + s * dp[2]))
+        return make_frame(r, (p0[0] + s * dp[0], p0[1] + s * dp[1], p0[2] + s * dp[2]))
 
     def pose_at(self, s: float) -> FloatArray:
         """
@@ -212,7 +213,7 @@ class LinearMotion:
 
         :param s: path fraction, 0 (start) .. 1 (goal)
         """
-        return np.array(rows_matrix(self._pose_rows(min(1.0, max(0.0, s)))))
+        return np.array(matrix_from_frame(self._frame_at(min(1.0, max(0.0, s)))))
 
     def _elbow_at(self, s: float) -> float:
         """Return the elbow angle at path fraction ``s`` (smoothstep from start to goal)."""
@@ -228,8 +229,9 @@ class LinearMotion:
                 f'{math.degrees(self.elbow_goal):.1f} deg')
 
     def _solve(self, s: float, seed: Sequence[float]) -> list[float]:
-        q = inverse_kinematics(rows_matrix(self._pose_rows(s)), seed, tool=self._tool_list,
-                               elbow_angle=self._elbow_at(s), limits=self._ik_limits)
+        q = inverse_kinematics(matrix_from_frame(self._frame_at(s)), seed,
+                               tool=self._tool_list, elbow_angle=self._elbow_at(s),
+                               limits=self._ik_limits)
         return q.tolist()
 
     def _where(self, s: float) -> str:
@@ -242,9 +244,9 @@ class LinearMotion:
     def _explain_jump(self, s: float, seed: Sequence[float]) -> None:
         """Raise JointLimitError if the seed's own branch breaks a limit at ``s``."""
         try:
-            inverse_kinematics(rows_matrix(self._pose_rows(s)), seed, tool=self._tool_list,
-                               elbow_angle=self._elbow_at(s), limits=self._ik_limits,
-                               family=solution_family(seed))
+            inverse_kinematics(matrix_from_frame(self._frame_at(s)), seed,
+                               tool=self._tool_list, elbow_angle=self._elbow_at(s),
+                               limits=self._ik_limits, family=solution_family(seed))
         except JointLimitError as err:
             raise JointLimitError(f'LIN refused: joint limit {self._where(s)} '
                                   f'{self._elbow_text()} (only another branch, a jump away, '
@@ -535,18 +537,17 @@ def cartesian_step(limits: MotionLimits, dt: float,
         raise ValueError(f'step needs 3 finite translation and 3 finite rotation values, '
                          f'got {translation_m!r}, {rotation_rad!r}')
     q0 = start.q if isinstance(start, Setpoint) else start
-    tool_m = None if tool is None else np.array(pose_rows(tool, 'tool')
-                                                + (0.0, 0.0, 0.0, 1.0)).reshape(4, 4)
-    rows = rows_from_matrix(forward_kinematics(joint_vector(q0, 'start position'), tool_m))
+    tool_m = None if tool is None else np.array(matrix_from_frame(normalised_frame(tool, 'tool')))
+    rows = frame_from_matrix(forward_kinematics(joint_vector(q0, 'start position'), tool_m))
     r, p = rotation(rows), translation(rows)
     d = rotvec_matrix(*dr)
     if frame == 'tool':
         t = mat_vec(r, dp)
-        goal = make_rows(mat_mul(r, d), (p[0] + t[0], p[1] + t[1], p[2] + t[2]))
+        goal = make_frame(mat_mul(r, d), (p[0] + t[0], p[1] + t[1], p[2] + t[2]))
     else:
-        goal = make_rows(mat_mul(d, r), (p[0] + dp[0], p[1] + dp[1], p[2] + dp[2]))
-    return LinearMotion(limits, dt, start, rows_matrix(goal), tool=tool_m, override=override,
-                        linear_speed=speed, angular_speed=angular_speed)
+        goal = make_frame(mat_mul(d, r), (p[0] + dp[0], p[1] + dp[1], p[2] + dp[2]))
+    return LinearMotion(limits, dt, start, matrix_from_frame(goal), tool=tool_m,
+                        override=override, linear_speed=speed, angular_speed=angular_speed)
 
 
 #: Goal elbow angles :func:`plan_linear` tries when holding the elbow is not feasible, rad.

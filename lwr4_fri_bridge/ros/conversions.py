@@ -3,7 +3,8 @@
 """
 Conversions between ROS 2 messages and the core's types (no rclpy, messages only).
 
-Frames are 3x4 row-major ``[R|p]`` tuples (the FRI layout); poses in messages are metres
+Frames are :data:`~lwr4_fri_bridge.kinematics.frames.Frame12` tuples (3x4 row-major
+``[R|p]``, the FRI layout); poses in messages are metres
 and unit quaternions ``(x, y, z, w)``. FRI wrenches are ordered Fx, Fy, Fz, Tz, Ty, Tx and
 are reordered here. Every ``*_from_msg`` function raises ``ValueError`` with a message
 naming the bad field; nothing here spins or publishes.
@@ -16,7 +17,8 @@ from typing import Sequence
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseStamped, WrenchStamped
-from lwr4_fri_bridge.kinematics.pose import matrix_from_quaternion, quaternion_from_rows
+from lwr4_fri_bridge.kinematics.frames import Frame12
+from lwr4_fri_bridge.kinematics.pose import matrix_from_quaternion, quaternion_from_frame
 from lwr4_fri_bridge.robot_types import N_JOINTS
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -32,11 +34,11 @@ def ns_from_time(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def fill_pose(pose: Pose, rows: Sequence[float]) -> None:
-    """Write a 3x4 row-major frame (metres) into a ``geometry_msgs/Pose``."""
-    pose.position.x, pose.position.y, pose.position.z = rows[3], rows[7], rows[11]
+def fill_pose(pose: Pose, frame: Frame12) -> None:
+    """Write a 12-float frame (metres) into a ``geometry_msgs/Pose``."""
+    pose.position.x, pose.position.y, pose.position.z = frame[3], frame[7], frame[11]
     o = pose.orientation
-    o.x, o.y, o.z, o.w = quaternion_from_rows(rows)
+    o.x, o.y, o.z, o.w = quaternion_from_frame(frame)
 
 
 def fill_wrench(msg: WrenchStamped, fri_wrench: Sequence[float]) -> None:
@@ -56,12 +58,12 @@ def matrix_from_pose(pose: Pose) -> np.ndarray:
     return matrix_from_quaternion((o.x, o.y, o.z, o.w), (p.x, p.y, p.z))
 
 
-def pose_stamped(rows: Sequence[float], frame_id: str, stamp_ns: int) -> PoseStamped:
-    """Build a PoseStamped from a 3x4 row-major frame."""
+def pose_stamped(frame: Frame12, frame_id: str, stamp_ns: int) -> PoseStamped:
+    """Build a PoseStamped from a 12-float frame."""
     msg = PoseStamped()
     msg.header.frame_id = frame_id
     msg.header.stamp = time_from_ns(stamp_ns)
-    fill_pose(msg.pose, rows)
+    fill_pose(msg.pose, frame)
     return msg
 
 

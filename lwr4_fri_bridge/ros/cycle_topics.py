@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import struct
 from typing import Callable, Sequence
 
-from lwr4_fri_bridge.kinematics.pose import quaternion_from_rows
+from lwr4_fri_bridge.kinematics.pose import quaternion_from_frame
 from lwr4_fri_bridge.loop.ring_record import OFFSETS
 from lwr4_fri_bridge.ros.cdr import (JointStateTemplate, PoseStampedTemplate,
                                      WrenchStampedTemplate)
@@ -169,4 +169,4 @@ class CycleSerializer:
 
 def _pose(template: PoseStampedTemplate, stamp_ns: int, rows: Sequence[float]) -> bytes:
     return template.serialize(stamp_ns, (rows[3], rows[7], rows[11]),
-                              quaternion_from_rows(rows))
+                              quaternion_from_frame(rows))

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 from typing import Callable, Mapping, Sequence
 
 from lwr4_fri_bridge.errors import BridgeError, ConfigError
+from lwr4_fri_bridge.kinematics.frames import Frame12, frame_from_matrix, IDENTITY_FRAME
 from lwr4_fri_bridge.kinematics.tools import FLANGE, tool_config_from_params, ToolConfig
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
@@ -232,8 +233,7 @@ def apply_changes(client: LoopClient, params: Sequence[Parameter],
     return SetParametersResult(successful=True)
 
 
-def _rows(matrix) -> tuple[float, ...] | None:
-    """Return the 12-float ``[R|p]`` rows of a tool transform, None for the identity."""
-    flat = tuple(float(v) for v in matrix[:3].reshape(-1))
-    identity = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
-    return None if flat == identity else flat
+def _rows(matrix) -> Frame12 | None:
+    """Return the 12-float ``[R|p]`` frame of a tool transform, None for the identity."""
+    frame = frame_from_matrix(matrix)
+    return None if frame == IDENTITY_FRAME else frame

@@ -32,6 +32,7 @@ import math
 from typing import NamedTuple
 
 from lwr4_fri_bridge.kinematics import chain
+from lwr4_fri_bridge.kinematics.frames import Frame12, IDENTITY_FRAME, relative_frame
 from lwr4_fri_bridge.robot_types import JointLimits, LWR4_LIMITS, N_JOINTS
 import numpy as np
 
@@ -59,8 +60,6 @@ _ROTOR = np.diag(ROTOR_INERTIA_KGM2)
 _BASE_ORIGIN = np.zeros((1, 3))
 _BASE_AXIS = np.array([[0.0, 0.0, 1.0]])
 
-Frame12 = tuple[float, ...]
-_IDENTITY_ROWS: Frame12 = (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 _ZERO_JOINTS = (0.0,) * N_JOINTS
 
 
@@ -74,25 +73,6 @@ class ArmData(NamedTuple):
     jacobian: tuple[float, ...]
     mass_matrix: tuple[float, ...]
     temperature: tuple[float, ...]
-
-
-def frame_rows(matrix: np.ndarray) -> Frame12:
-    """Return the top three rows of a 4x4 transform as 12 floats, row-major ``[R|p]``."""
-    return tuple(matrix[:3, :].ravel().tolist())
-
-
-def relative_rows(a: Frame12, b: Frame12) -> Frame12:
-    """Return ``inv(a) @ b`` for two rigid transforms given as 12 floats (3x4 row-major)."""
-    a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23 = a
-    b00, b01, b02, b03, b10, b11, b12, b13, b20, b21, b22, b23 = b
-    dx, dy, dz = b03 - a03, b13 - a13, b23 - a23
-    # inv(a) = [R^T | -R^T p]: row i of R^T is column i of R.
-    return (a00 * b00 + a10 * b10 + a20 * b20, a00 * b01 + a10 * b11 + a20 * b21,
-            a00 * b02 + a10 * b12 + a20 * b22, a00 * dx + a10 * dy + a20 * dz,
-            a01 * b00 + a11 * b10 + a21 * b20, a01 * b01 + a11 * b11 + a21 * b21,
-            a01 * b02 + a11 * b12 + a21 * b22, a01 * dx + a11 * dy + a21 * dz,
-            a02 * b00 + a12 * b10 + a22 * b20, a02 * b01 + a12 * b11 + a22 * b21,
-            a02 * b02 + a12 * b12 + a22 * b22, a02 * dx + a12 * dy + a22 * dz)
 
 
 def link_frames(q: tuple[float, ...]) -> list[Frame12]:
@@ -171,11 +151,11 @@ class CommandFrames:
         of = self._of
         if base is not of[0] or q_cmd != of[1]:
             if base is None:
-                self._frames = (q_cmd, _ZERO_JOINTS, self.pose(q_cmd), _IDENTITY_ROWS)
+                self._frames = (q_cmd, _ZERO_JOINTS, self.pose(q_cmd), IDENTITY_FRAME)
             else:
                 base_pose = self.pose(base)
                 self._frames = (base, tuple([c - b for c, b in zip(q_cmd, base)]), base_pose,
-                                relative_rows(base_pose, self.pose(q_cmd)))
+                                relative_frame(base_pose, self.pose(q_cmd)))
             self._of = (base, q_cmd)
         return self._frames
 

@@ -6,8 +6,9 @@ import math
 import random
 
 from lwr4_fri_bridge.motion.common import MotionLimits, stop_extent
-from lwr4_fri_bridge.motion.guard import (brake_acceleration, CommandGuard, finite_differences,
-                                          GuardRule, quantisation_tolerance, stream_violations)
+from lwr4_fri_bridge.motion.guard import brake_acceleration, CommandGuard, GuardRule
+from lwr4_fri_bridge.motion.stream_check import (finite_differences, quantisation_tolerance,
+                                                 stream_violations)
 from lwr4_fri_bridge.robot_types import N_JOINTS
 import numpy as np
 import pytest

@@ -4,8 +4,8 @@
 Motion generation for the 1 kHz control loop: every commanded stream stays within the limits.
 
 Import every motion name from here (the implementation lives in ``common``, ``planner``,
-``joint``, ``stream``, ``linear``, ``jog``, ``transforms``, ``trajectory`` and ``guard`` of this
-package). No ROS, no sockets:
+``joint``, ``stream``, ``linear``, ``jog``, ``transforms``, ``trajectory``, ``guard`` and
+``stream_check`` of this package). No ROS, no sockets:
 each motion is an object the control loop steps once per FRI cycle.
 
 **Limits.** :class:`MotionLimits` holds per-joint velocity, acceleration and jerk limits, the
@@ -71,9 +71,10 @@ cycle stops the motion and is kept in ``motion.error``.
 
 **The guard.** :class:`~lwr4_fri_bridge.motion.guard.CommandGuard` ``(limits, dt)`` checks every
 outgoing command: ``q_safe, result = guard.check(q)``; ``guard.reset(q)`` on every state
-change. See :mod:`lwr4_fri_bridge.motion.guard`, which also has the stream checks the tests use
-(:func:`~lwr4_fri_bridge.motion.guard.quantisation_tolerance`,
-:func:`~lwr4_fri_bridge.motion.guard.stream_violations`).
+change. See :mod:`lwr4_fri_bridge.motion.guard`; the offline checks of a recorded stream that
+the tests use are in :mod:`lwr4_fri_bridge.motion.stream_check`
+(:func:`~lwr4_fri_bridge.motion.stream_check.quantisation_tolerance`,
+:func:`~lwr4_fri_bridge.motion.stream_check.stream_violations`).
 
 Typical control-loop use::
 
@@ -98,12 +99,12 @@ A new goal while something moves: ``motion.set_target(q)`` on a JointMotion (a b
 
 from lwr4_fri_bridge.motion.base import Motion
 from lwr4_fri_bridge.motion.common import MotionLimits, MotionState, Setpoint
-from lwr4_fri_bridge.motion.guard import (CommandGuard, GuardResult, GuardRule,
-                                          quantisation_tolerance, stream_violations)
+from lwr4_fri_bridge.motion.guard import CommandGuard, GuardResult, GuardRule
 from lwr4_fri_bridge.motion.jog import CartesianJog, JointJog
 from lwr4_fri_bridge.motion.joint import joint_step, JointMotion, StopMotion
 from lwr4_fri_bridge.motion.linear import cartesian_step, LinearMotion, plan_linear
 from lwr4_fri_bridge.motion.stream import JointStream
+from lwr4_fri_bridge.motion.stream_check import quantisation_tolerance, stream_violations
 
 #: Every motion class (for isinstance checks in the control loop).
 MOTION_TYPES = (JointMotion, JointStream, StopMotion, JointJog, CartesianJog, LinearMotion)

@@ -205,10 +205,15 @@ class CommandGuard:
         self._reach = tuple(
             1.05 * (stop_extent(v, 0.0, a, j)[1] + v * a / j) + 2.0 * v * dt
             for v, a, j in zip(limits.velocity, limits.acceleration, limits.jerk))
-        self._p1: Sequence[float] | None = None
-        self._p2: Sequence[float] = ()
-        self._p3: Sequence[float] = ()
-        self._p4: Sequence[float] = ()
+        # The history: the last position let out and its backward differences (velocity,
+        # acceleration, jerk), and scratch lists for a candidate's (see _differences).
+        self._x: tuple[float, ...] | None = None
+        self._v = [0.0] * N_JOINTS
+        self._a = [0.0] * N_JOINTS
+        self._j = [0.0] * N_JOINTS
+        self._nv = [0.0] * N_JOINTS
+        self._na = [0.0] * N_JOINTS
+        self._nj = [0.0] * N_JOINTS
         self._offset: list[float] | None = None  # carried from an absorbed glitch
         self._holding = False
         self._clamped_in_row = 0
@@ -230,8 +235,9 @@ class CommandGuard:
         values = q.tolist() if isinstance(q, np.ndarray) else list(q)
         if len(values) != N_JOINTS or not all(math.isfinite(float(x)) for x in values):
             raise ValueError(f'guard reset needs {N_JOINTS} finite values, got {q!r}')
-        p = tuple(float(x) for x in values)
-        self._p1 = self._p2 = self._p3 = self._p4 = p
+        self._x = tuple(float(x) for x in values)
+        for d in (self._v, self._a, self._j):
+            d[:] = [0.0] * N_JOINTS
         self._holding = False
         self._clamped_in_row = 0
         self._offset = None
@@ -239,9 +245,9 @@ class CommandGuard:
     @property
     def position(self) -> tuple[float, ...]:
         """Return the last position the guard let out (start the next motion here after a hold)."""
-        if self._p1 is None:
+        if self._x is None:
             raise RuntimeError('CommandGuard.position before reset()')
-        return tuple(self._p1)
+        return self._x
 
     @property
     def offset(self) -> tuple[float, ...]:
@@ -256,7 +262,34 @@ class CommandGuard:
     @property
     def at_rest(self) -> bool:
         """Return True if the last three positions let out are equal (at rest)."""
-        return self._p1 is not None and tuple(self._p1) == tuple(self._p2) == tuple(self._p3)
+        return self._x is not None and not any(self._v) and not any(self._a)
+
+    # -- the history ---------------------------------------------------------------------
+
+    def _differences(self, q: Sequence[float]) -> tuple[list[float], list[float], list[float]]:
+        """
+        Return the velocity, acceleration and jerk each joint would have if ``q`` went out.
+
+        The one place the guard differentiates: ``v = (q - x1) / dt``, ``a = (v - v1) / dt``,
+        ``j = (a - a1) / dt`` against the history (the same numbers as differences of the
+        positions let out). The lists are scratch space, valid until the next call;
+        :meth:`_emit` makes them the history.
+        """
+        dt, x1, v1, a1 = self.dt, self._x, self._v, self._a
+        nv, na, nj = self._nv, self._na, self._nj
+        for i in range(N_JOINTS):
+            nv[i] = v = (q[i] - x1[i]) / dt  # type: ignore[index]
+            na[i] = a = (v - v1[i]) / dt
+            nj[i] = (a - a1[i]) / dt
+        return nv, na, nj
+
+    def _emit(self, q: tuple[float, ...]) -> tuple[float, ...]:
+        """Make ``q`` the last position let out; the last :meth:`_differences` must be of it."""
+        self._x = q
+        self._v, self._nv = self._nv, self._v
+        self._a, self._na = self._na, self._a
+        self._j, self._nj = self._nj, self._j
+        return q
 
     # -- the per-cycle check -------------------------------------------------------------
 
@@ -267,8 +300,7 @@ class CommandGuard:
         :param q_cmd: requested joint positions, rad (seven values)
         :raises RuntimeError: before the first :meth:`reset`
         """
-        p1 = self._p1
-        if p1 is None:
+        if self._x is None:
             raise RuntimeError('CommandGuard.check before reset(q)')
         if self._holding:
             return self._brake(), self._hold
@@ -279,16 +311,10 @@ class CommandGuard:
         off = self._offset
         if off is not None:
             q_cmd = [q_cmd[i] + off[i] for i in range(N_JOINTS)]
-        p2, p3, dt = self._p2, self._p3, self.dt
+        dt = self.dt
         v_tol, a_tol, j_tol = self._v_tol, self._a_tol, self._j_tol
-        for i in range(N_JOINTS):
-            x = q_cmd[i]
-            x1, x2 = p1[i], p2[i]
-            v_prev = (x1 - x2) / dt
-            v = (x - x1) / dt
-            a_prev = (v_prev - (x2 - p3[i]) / dt) / dt
-            a = (v - v_prev) / dt
-            j = (a - a_prev) / dt
+        nv, na, nj = self._differences(q_cmd)
+        for i, (x, v, a, j) in enumerate(zip(q_cmd, nv, na, nj)):
             if not (abs(v) <= v_tol[i] and abs(a) <= a_tol[i] and abs(j) <= j_tol[i]):
                 return self._fail(q_cmd, i, x, v, a, j)
             # Viable velocity: quick sufficient test, the exact one only near the limit.
@@ -305,8 +331,7 @@ class CommandGuard:
                 s_lo, s_hi = stop_extent(v, a, self._a_max[i], self._j_max[i])
                 if not (lo <= x + s_lo and x + s_hi <= hi):
                     return self._fail(q_cmd, i, x, v, a, j)
-        q_out = tuple(q_cmd)  # the caller may reuse its buffer
-        self._p4, self._p3, self._p2, self._p1 = p3, p2, p1, q_out
+        q_out = self._emit(tuple(q_cmd))  # a tuple: the caller may reuse its buffer
         self._clamped_in_row = 0
         return q_out, self._ok
 
@@ -352,14 +377,9 @@ class CommandGuard:
         result = self._record(GuardResult(rule, i, value, limit, self.trips + 1, False))
         return absorbed, result
 
-    def _joint_ok(self, i: int, x: float) -> bool:
-        """Return True if position ``x`` of joint ``i`` passes every rule (the slow path)."""
-        dt, x1, x2, x3 = self.dt, self._p1[i], self._p2[i], self._p3[i]  # type: ignore[index]
-        v_prev = (x1 - x2) / dt
-        v = (x - x1) / dt
-        a_prev = (v_prev - (x2 - x3) / dt) / dt
-        a = (v - v_prev) / dt
-        j = (a - a_prev) / dt
+    def _joint_ok(self, i: int, x: float, v: float, a: float, j: float) -> bool:
+        """Return True if position ``x`` of joint ``i`` (its differences ``v, a, j``) passes."""
+        dt = self.dt
         if not (abs(v) <= self._v_tol[i] and abs(a) <= self._a_tol[i]
                 and abs(j) <= self._j_tol[i]):
             return False
@@ -380,25 +400,24 @@ class CommandGuard:
         stepped by a hair) is carried on to later commands, so that it passes again; a larger
         one is taken for a bad sample, after which the stream should resume its course.
         """
-        p1, p2, p3, p4, dt = self._p1, self._p2, self._p3, self._p4, self.dt
+        x1, v1, a1, j1, dt = self._x, self._v, self._a, self._j, self.dt
         out = list(q_cmd)
+        replaced = []
+        nv, na, nj = self._differences(q_cmd)
         for i in range(N_JOINTS):
-            if self._joint_ok(i, q_cmd[i]):
+            if self._joint_ok(i, q_cmd[i], nv[i], na[i], nj[i]):
                 continue
-            x1 = p1[i]  # type: ignore[index]
-            v_prev = (x1 - p2[i]) / dt
-            v_prev2 = (p2[i] - p3[i]) / dt
-            a_prev = (v_prev - v_prev2) / dt
-            j_prev = (a_prev - (v_prev2 - (p3[i] - p4[i]) / dt) / dt) / dt
             c = self._c[i]
-            lo, hi = _acc_interval(v_prev, a_prev, self._v_max[i], self._a_max[i], c, dt)
-            a = min(max(a_prev + j_prev * dt, lo), hi)
-            a = min(max(a, a_prev - c), a_prev + c)  # the jerk bound wins if the rest cannot
-            x = x1 + (v_prev + a * dt) * dt
-            if not self._joint_ok(i, x):
-                return None
-            out[i] = x
+            lo, hi = _acc_interval(v1[i], a1[i], self._v_max[i], self._a_max[i], c, dt)
+            a = min(max(a1[i] + j1[i] * dt, lo), hi)
+            a = min(max(a, a1[i] - c), a1[i] + c)  # the jerk bound wins if the rest cannot
+            out[i] = x1[i] + (v1[i] + a * dt) * dt  # type: ignore[index]
+            replaced.append(i)
         q = tuple(out)
+        nv, na, nj = self._differences(q)
+        for i in replaced:
+            if not self._joint_ok(i, q[i], nv[i], na[i], nj[i]):
+                return None
         # Carry a small difference (the stream jumped by a rounding-sized step); a large
         # one is a bad sample, and the stream is expected back on its old course.
         off = self._offset if self._offset is not None else [0.0] * N_JOINTS
@@ -407,8 +426,7 @@ class CommandGuard:
             if d != 0.0 and abs(d) <= self._carry[i]:
                 off[i] += d
         self._offset = off if any(off) else None
-        self._p4, self._p3, self._p2, self._p1 = p3, p2, p1, q
-        return q
+        return self._emit(q)
 
     def _trip(self, rule: GuardRule, joint: int, value: float,
               limit: float) -> tuple[Sequence[float], GuardResult]:
@@ -427,17 +445,16 @@ class CommandGuard:
 
     def _brake(self) -> tuple[float, ...]:
         """Return the next position of the stop (or the held position once stopped)."""
-        p1, p2, p3, dt = self._p1, self._p2, self._p3, self.dt
+        x1, v1, a1, dt = self._x, self._v, self._a, self.dt
         out = []
         for i in range(N_JOINTS):
-            x1 = p1[i]
-            v_prev = (x1 - p2[i]) / dt
-            a_prev = (v_prev - (p2[i] - p3[i]) / dt) / dt
-            if v_prev == 0.0 and a_prev == 0.0:
-                out.append(x1)
+            x = x1[i]  # type: ignore[index]
+            if v1[i] == 0.0 and a1[i] == 0.0:
+                out.append(x)
                 continue
-            _, v = brake_acceleration(v_prev, a_prev, self._a_max[i], self._c[i], dt)
-            out.append(x1 + v * dt if v != 0.0 else x1)
+            _, v = brake_acceleration(v1[i], a1[i], self._a_max[i], self._c[i], dt)
+            out.append(x + v * dt if v != 0.0 else x)
         q = tuple(out)
-        self._p4, self._p3, self._p2, self._p1 = p3, p2, p1, q
+        self._differences(q)
+        self._emit(q)
         return q

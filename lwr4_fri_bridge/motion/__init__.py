@@ -3,9 +3,10 @@
 """
 Motion generation for the 1 kHz control loop: every commanded stream stays within the limits.
 
-Import every motion name from here (the implementation lives in ``common``, ``planner``,
-``joint``, ``stream``, ``linear``, ``jog``, ``transforms``, ``trajectory``, ``guard`` and
-``stream_check`` of this package). No ROS, no sockets:
+Import every motion name from here (the implementation lives in ``common``, ``base``,
+``planner``, ``joint``, ``stream``, ``linear``, ``jog``, ``transforms``, ``trajectory``,
+``guard`` and ``stream_check`` of this package; ``base`` holds the state every motion shares and
+the override policy). No ROS, no sockets:
 each motion is an object the control loop steps once per FRI cycle.
 
 **Limits.** :class:`MotionLimits` holds per-joint velocity, acceleration and jerk limits, the

@@ -15,7 +15,8 @@ import math
 from lwr4_fri_bridge.errors import KinematicsError, MotionError
 from lwr4_fri_bridge.kinematics import elbow_angle, forward_kinematics, inverse_kinematics
 from lwr4_fri_bridge.kinematics.frames import matrix_from_frame, normalised_frame
-from lwr4_fri_bridge.motion.common import (check_dt, check_override, joint_vector, MotionLimits,
+from lwr4_fri_bridge.motion.base import MotionBase
+from lwr4_fri_bridge.motion.common import (check_override, joint_vector, MotionLimits,
                                            MotionState, Setpoint, speed_for_distance,
                                            stop_distance)
 from lwr4_fri_bridge.motion.guard import CommandGuard, GuardRule
@@ -145,7 +146,7 @@ class JointJog(JointMotionBase):
             self.state = MotionState.MOVING
 
 
-class CartesianJog:
+class CartesianJog(MotionBase):
     """
     Cartesian velocity jog of the tool centre point, in the base or the tool frame.
 
@@ -190,15 +191,11 @@ class CartesianJog:
                  override: float = 1.0, timeout_s: float = 0.1,
                  elbow: float | None = None) -> None:
         """Set up at ``start``; nothing moves before the first command."""
-        if not isinstance(limits, MotionLimits):
-            raise ValueError(f'limits must be a MotionLimits, got {limits!r}')
+        super().__init__(limits, dt, override)
         if frame not in ('base', 'tool'):
             raise ValueError(f"frame must be 'base' or 'tool', got {frame!r}")
         self.frame = frame
         self._tool_frame = frame == 'tool'
-        self.limits = limits
-        self.dt = check_dt(dt)
-        self._override = check_override(override)
         self.timeout_s = _check_timeout(timeout_s, self.dt)
         self._timeout_steps = max(1, int(round(self.timeout_s / self.dt)))
         self._since = self._timeout_steps + 1
@@ -240,22 +237,7 @@ class CartesianJog:
         self.blocked = ''
         self.state = MotionState.FINISHED
 
-    # -- public state --------------------------------------------------------------------
-
-    @property
-    def setpoint(self) -> Setpoint:
-        """Return the joint state commanded last (rates estimated from the last commands)."""
-        return Setpoint(self._q, self._v, self._a)
-
-    @property
-    def done(self) -> bool:
-        """Return True once the jog has stopped (dead-man, :meth:`stop`, a halt) and is at rest."""
-        return self.state is MotionState.FINISHED
-
-    @property
-    def override(self) -> float:
-        """Return the speed override in effect."""
-        return self._override
+    # -- public state (setpoint, done, override: MotionBase) -----------------------------
 
     @property
     def pose(self) -> FloatArray:

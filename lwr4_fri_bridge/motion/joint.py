@@ -18,19 +18,17 @@ from collections.abc import Sequence
 import math
 
 from lwr4_fri_bridge.errors import MotionError
-from lwr4_fri_bridge.motion.common import (check_dt, check_override, check_within, joint_vector,
+from lwr4_fri_bridge.motion.base import MotionBase
+from lwr4_fri_bridge.motion.common import (check_override, check_within, joint_vector,
                                            MotionLimits, MotionState, Setpoint)
 from lwr4_fri_bridge.motion.planner import Planner, PlanStatus, trajectory_extent
 from lwr4_fri_bridge.robot_types import FloatArray, N_JOINTS
 from ruckig import ControlInterface, Synchronization
 
-#: Cycles between tries of the new acceleration and jerk limits after an override decrease.
-TIGHTEN_EVERY = 10
 
-
-class JointMotionBase:
+class JointMotionBase(MotionBase):
     """
-    Common part of the joint-space motions: limits, override, stop and state.
+    Common part of the joint-space motions: one planner in joint space, stop and override.
 
     :param limits: motion limits at 100 % override
     :param dt: cycle time, s (1 ms .. 100 ms)
@@ -45,17 +43,12 @@ class JointMotionBase:
                  start: Setpoint | Sequence[float] | FloatArray, *,
                  override: float = 1.0) -> None:
         """Check the arguments and set up the planner at ``start``."""
-        if not isinstance(limits, MotionLimits):
-            raise ValueError(f'limits must be a MotionLimits, got {limits!r}')
-        self.limits = limits
-        self.dt = check_dt(dt)
-        self._override = check_override(override)
+        super().__init__(limits, dt, override)
         self._scaled = limits.scaled(self._override)
         # Acceleration and jerk limits in effect: after an override decrease the old ones
-        # stay until a plan with the new ones fits (see set_override).
+        # stay until a plan with the new ones fits (see MotionBase).
         self._acc = self._scaled.acceleration
         self._jerk = self._scaled.jerk
-        self._tighten_in = 0  # cycles to the next try of the new limits (0: nothing to do)
         if isinstance(start, Setpoint):
             q = joint_vector(start.q, 'start position')
             v = joint_vector(start.v, 'start velocity')
@@ -69,8 +62,6 @@ class JointMotionBase:
         self._pending = False  # a goal waits for a plan that stays within the joint range
         # A stop along the joint-space line: (start, direction, 1-D planner) or None.
         self._line: tuple[list[float], list[float], Planner] | None = None
-        #: Why the motion stopped on its own (a planning error in the cycle), else ''.
-        self.error = ''
         if not self._planner.at_rest:
             self.stop()
 
@@ -83,16 +74,6 @@ class JointMotionBase:
         return Setpoint(p.q, p.v, p.a)
 
     @property
-    def done(self) -> bool:
-        """Return True once the motion has reached its goal (or stopped) and is at rest."""
-        return self.state is MotionState.FINISHED
-
-    @property
-    def override(self) -> float:
-        """Return the speed override in effect, 0.01 .. 1."""
-        return self._override
-
-    @property
     def pending(self) -> bool:
         """Return True while a goal waits for a plan that stays within the joint range."""
         return self._pending
@@ -103,24 +84,14 @@ class JointMotionBase:
         """
         Change the speed override; the running motion is re-timed from its current state.
 
+        The speed limit changes at once; after a decrease the acceleration and jerk limits
+        follow once the state fits them (the policy of :class:`MotionBase`).
+
         :param override: 0.01 .. 1
         :raises ValueError: outside that range
         """
-        x = check_override(override)
-        if x == self._override:
+        if not self._take_override(override, moving=not self._planner.at_rest):
             return
-        lower = x < self._override
-        self._override = x
-        self._scaled = self.limits.scaled(x)
-        if lower and not self._planner.at_rest:
-            # The velocity limit drops at once; braking to it with the new (smaller)
-            # acceleration and jerk limits could take seconds and overshoot far, so the
-            # old ones stay until the state is within the new ones and a plan with them
-            # fits (tried every 10 cycles).
-            self._tighten_in = TIGHTEN_EVERY
-        else:
-            self._acc, self._jerk = self._scaled.acceleration, self._scaled.jerk
-            self._tighten_in = 0
         self._on_override()
         if not self._stopping and self.state is not MotionState.FINISHED:
             self._pending = True
@@ -129,28 +100,30 @@ class JointMotionBase:
     def _on_override(self) -> None:
         """Let a subclass react to new limits before the re-plan. Overridden."""
 
-    def _try_tighten(self) -> None:
-        """Take the override's own acceleration and jerk limits once the state fits them."""
-        s, p = self._scaled, self._planner
-        self._tighten_in = TIGHTEN_EVERY
-        for i in range(N_JOINTS):
-            # Still faster or accelerating harder than the new limits allow: braking with
-            # the new, smaller jerk would take long and overshoot far; wait.
-            if abs(p.v[i]) > s.velocity[i] or abs(p.a[i]) > s.acceleration[i]:
-                return
-        old = self._acc, self._jerk
+    def _rescale(self) -> None:
+        self._scaled = self.limits.scaled(self._override)
+
+    def _use_aj(self, x: float) -> None:
+        super()._use_aj(x)
+        s = self._scaled if x == self._override else self.limits.scaled(x)
         self._acc, self._jerk = s.acceleration, s.jerk
-        self._tighten_in = 0
+
+    def _fits_override(self) -> bool:
+        s, p = self._scaled, self._planner
+        return not any(abs(p.v[i]) > s.velocity[i] or abs(p.a[i]) > s.acceleration[i]
+                       for i in range(N_JOINTS))
+
+    def _replan_tightened(self) -> bool:
         if self._stopping or self.state is MotionState.FINISHED:
-            return
+            return True
         try:
             status = self._replan()
         except MotionError:
             status = PlanStatus.ERROR
         if status is not PlanStatus.OK:
-            self._acc, self._jerk = old  # the running plan continues
             self._pending = False
-            self._tighten_in = TIGHTEN_EVERY
+            return False
+        return True
 
     def stop(self) -> None:
         """
@@ -247,9 +220,7 @@ class JointMotionBase:
     def step(self) -> Setpoint:
         """Advance one cycle and return the setpoint to command."""
         if self._tighten_in and not self._pending and self._line is None:
-            self._tighten_in -= 1
-            if not self._tighten_in:
-                self._try_tighten()
+            self._tighten_tick()
         if self._pending:
             try:
                 self._replan()  # an adopted plan ends a line stop (on_adopt)
@@ -398,4 +369,4 @@ def joint_step(limits: MotionLimits, dt: float, start: Setpoint | Sequence[float
                        override=override, speed=speed)
 
 
-__all__ = ['JointMotion', 'JointMotionBase', 'StopMotion', 'TIGHTEN_EVERY', 'joint_step']
+__all__ = ['JointMotion', 'JointMotionBase', 'StopMotion', 'joint_step']

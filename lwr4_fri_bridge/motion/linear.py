@@ -35,9 +35,9 @@ from lwr4_fri_bridge.kinematics import (elbow_angle, forward_kinematics, inverse
                                         solution_family)
 from lwr4_fri_bridge.kinematics.frames import (frame_from_matrix, matrix_from_frame,
                                                normalised_frame)
-from lwr4_fri_bridge.motion.common import (check_dt, check_override, check_within, joint_vector,
-                                           MotionLimits, MotionState, Setpoint)
-from lwr4_fri_bridge.motion.joint import TIGHTEN_EVERY
+from lwr4_fri_bridge.motion.base import MotionBase
+from lwr4_fri_bridge.motion.common import (check_within, joint_vector, MotionLimits, MotionState,
+                                           Setpoint)
 from lwr4_fri_bridge.motion.planner import Planner, PlanStatus
 from lwr4_fri_bridge.motion.transforms import (axis_angle_matrix, make_frame, mat_mul, mat_vec,
                                                matrix_rotvec, rotation, rotvec_matrix,
@@ -70,7 +70,7 @@ def _local_bound(d: FloatArray) -> FloatArray:
     return 1.1 * out
 
 
-class LinearMotion:
+class LinearMotion(MotionBase):
     """
     Straight-line (LIN) motion of the tool centre point, planned and validated up front.
 
@@ -94,9 +94,6 @@ class LinearMotion:
     :raises JointLimitError: if a point of the segment needs a joint outside its range
     """
 
-    #: A new motion may not blend from a moving LIN (stop it, then start from rest).
-    can_blend = False
-
     def __init__(self, limits: MotionLimits, dt: float,
                  start: Setpoint | Sequence[float] | FloatArray,
                  goal: Sequence[Sequence[float]] | FloatArray, *,
@@ -109,11 +106,7 @@ class LinearMotion:
             raise ValueError(f'limits must be a MotionLimits, got {limits!r}')
         if linear_speed is not None or angular_speed is not None:
             limits = limits.with_speed(linear_speed=linear_speed, angular_speed=angular_speed)
-        self.limits = limits
-        self.dt = check_dt(dt)
-        self._override = check_override(override)
-        self._x_aj = self._override  # override of the acceleration and jerk limits in effect
-        self._tighten_in = 0
+        super().__init__(limits, dt, override)
         if isinstance(start, Setpoint):
             q0 = joint_vector(start.q, 'start position')
             moving = max(abs(x) for x in joint_vector(start.v, 'start velocity')
@@ -154,7 +147,6 @@ class LinearMotion:
         self._v = [0.0] * N_JOINTS
         self._a = [0.0] * N_JOINTS
         self._s = 0.0
-        self.error = ''
         self.slowdown = 1.0
         self.slowdown_reason = ''
         self._path = Planner(1, self.dt, [0.0], [0.0], [0.0], [0.0], [PATH_SCALE])
@@ -381,22 +373,7 @@ class LinearMotion:
                    adopt=False)
         return probe.candidate_duration
 
-    # -- public state -------------------------------------------------------------------
-
-    @property
-    def setpoint(self) -> Setpoint:
-        """Return the state commanded last (the start before the first step)."""
-        return Setpoint(self._q, self._v, self._a)
-
-    @property
-    def done(self) -> bool:
-        """Return True once the TCP rests at the goal (or where a stop brought it)."""
-        return self.state is MotionState.FINISHED
-
-    @property
-    def override(self) -> float:
-        """Return the speed override in effect."""
-        return self._override
+    # -- public state (setpoint, done, override: MotionBase) ----------------------------
 
     @property
     def path_parameter(self) -> float:
@@ -411,21 +388,27 @@ class LinearMotion:
         power near the end), the current timing continues and the change is retried every
         cycle until it fits.
 
+        The speed limit changes at once; after a decrease the acceleration and jerk limits
+        follow once the path state fits them and a plan with them does not overshoot the
+        goal (the policy of :class:`~lwr4_fri_bridge.motion.base.MotionBase`).
+
         :param override: 0.01 .. 1
         :raises ValueError: outside that range
         """
-        x = check_override(override)
-        if x == self._override:
+        if not self._take_override(override, moving=self.state is MotionState.MOVING):
             return
-        # The speed limit drops at once; the acceleration and jerk limits only once a plan
-        # with them fits (braking to the new speed with them could overshoot the goal).
-        if x < self._override and self.state is MotionState.MOVING:
-            self._tighten_in = TIGHTEN_EVERY
-        else:
-            self._x_aj, self._tighten_in = x, 0
-        self._override = x
         if not self._stopping and self.state is MotionState.MOVING:
             self._plan()
+
+    def _fits_override(self) -> bool:
+        x, path = self._override, self._path
+        return not (abs(path.v[0]) > self._v_s * x or abs(path.a[0]) > self._a_s * x * x)
+
+    def _replan_tightened(self) -> bool:
+        if self._plan() is not PlanStatus.OK:
+            self._pending = False
+            return False
+        return True
 
     def stop(self) -> None:
         """Stop on the path, time-optimally with the LIN's 100 % path limits."""
@@ -451,16 +434,7 @@ class LinearMotion:
         if self._trivial:
             return self.setpoint
         if self._tighten_in and not self._pending and not self._stopping:
-            self._tighten_in -= 1
-            x = self._override
-            if not self._tighten_in and (abs(self._path.v[0]) > self._v_s * x
-                                         or abs(self._path.a[0]) > self._a_s * x * x):
-                self._tighten_in = TIGHTEN_EVERY  # not yet within the new limits: wait
-            elif not self._tighten_in:
-                old, self._x_aj = self._x_aj, x
-                if self._plan() is not PlanStatus.OK:
-                    self._x_aj, self._pending = old, False  # keep the running timing
-                    self._tighten_in = TIGHTEN_EVERY
+            self._tighten_tick()
         if self._pending and not self._stopping:
             self._plan()
         path = self._path

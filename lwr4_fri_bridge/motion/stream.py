@@ -165,9 +165,7 @@ class JointStream(JointMotionBase):
     def step(self) -> Setpoint:
         """Advance one cycle and return the setpoint."""
         if self._tighten_in and not self._pending and self._line is None:
-            self._tighten_in -= 1
-            if not self._tighten_in:
-                self._try_tighten()
+            self._tighten_tick()
         try:
             if self._tracking and self._cycle >= self._k0 + self._n and (
                     self._n or self._queue):

@@ -25,8 +25,10 @@ import math
 from typing import Sequence
 
 from lwr4_fri_bridge.errors import MotionError
-from lwr4_fri_bridge.motion import MotionLimits, Setpoint, StopMotion
-from lwr4_fri_bridge.motion.common import check_planned_start, check_within
+from lwr4_fri_bridge.motion.base import MotionBase
+from lwr4_fri_bridge.motion.common import (check_override, check_planned_start, check_within,
+                                           MotionLimits, MotionState, Setpoint)
+from lwr4_fri_bridge.motion.joint import StopMotion
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, N_JOINTS
 import numpy as np
 
@@ -186,34 +188,25 @@ def _check_limits(plan: TrajectoryPlan, limits: MotionLimits, override: float) -
         start = end
 
 
-class TrajectoryExecutor:
+class TrajectoryExecutor(MotionBase):
     """
     Play a :class:`TrajectoryPlan` one FRI cycle at a time.
 
     It follows the motion protocol of :mod:`lwr4_fri_bridge.motion` (``step``, ``done``,
-    ``setpoint``, ``stop``). A stop hands over to a
+    ``setpoint``, ``stop``; the shared state of :class:`~lwr4_fri_bridge.motion.base.MotionBase`;
+    a new motion may not blend from it). A stop hands over to a
     :class:`~lwr4_fri_bridge.motion.StopMotion` from the current state.
     """
 
-    #: A new motion may not blend from a running trajectory (stop it first).
-    can_blend = False
-
     def __init__(self, plan: TrajectoryPlan, dt: float, limits: MotionLimits) -> None:
         """Prepare to play ``plan`` at cycle time ``dt`` (s)."""
+        super().__init__(limits, dt)
         self._plan = plan
-        self._dt = dt
-        self._limits = limits
         self._t = 0.0
         self._segment = 0
-        self._finished = False
         self._stop: StopMotion | None = None
-        self.setpoint = Setpoint.at_rest(plan.q_start)
-        self.error = ''
-
-    @property
-    def done(self) -> bool:
-        """Return True once the last waypoint (or the end of a stop) is reached."""
-        return self._stop.done if self._stop is not None else self._finished
+        self._q, self._v, self._a = Setpoint.at_rest(plan.q_start)
+        self.state = MotionState.MOVING
 
     def start(self, setpoint: Setpoint) -> None:
         """
@@ -225,25 +218,30 @@ class TrajectoryExecutor:
                             position_tol=START_TOLERANCE_RAD, speed_tol=1e-6)
 
     def set_override(self, override: float) -> None:
-        """Ignore: the override was applied when planning (see the module docstring)."""
+        """Accept and ignore: the override was applied when planning (see the module docstring)."""
+        self._override = check_override(override)
 
     def stop(self) -> None:
         """Stop time-optimally and jerk-limited from the current state."""
-        if self._stop is None and not self._finished:
-            self._stop = StopMotion(self._limits, self._dt, self.setpoint)
+        if self.state is MotionState.MOVING:
+            self._stop = StopMotion(self.limits, self.dt, self.setpoint)
+            self.state = MotionState.FINISHED if self._stop.done else MotionState.STOPPING
 
     def step(self) -> Setpoint:
         """Advance one cycle and return the setpoint."""
         if self._stop is not None:
-            self.setpoint = self._stop.step()
-            return self.setpoint
-        self._t += self._dt
-        times = self._plan.times
-        if self._t >= times[-1]:
-            self._t = times[-1]
-            self._finished = True
-        while self._segment < len(times) - 1 and self._t > times[self._segment]:
-            self._segment += 1
-        t0 = times[self._segment - 1] if self._segment else 0.0
-        self.setpoint = _evaluate(self._plan.coefficients[self._segment], self._t - t0)
-        return self.setpoint
+            sp = self._stop.step()
+            if self._stop.done:
+                self.state = MotionState.FINISHED
+        else:
+            self._t += self.dt
+            times = self._plan.times
+            if self._t >= times[-1]:
+                self._t = times[-1]
+                self.state = MotionState.FINISHED
+            while self._segment < len(times) - 1 and self._t > times[self._segment]:
+                self._segment += 1
+            t0 = times[self._segment - 1] if self._segment else 0.0
+            sp = _evaluate(self._plan.coefficients[self._segment], self._t - t0)
+        self._q, self._v, self._a = sp
+        return sp

@@ -24,7 +24,8 @@ import time
 
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointMotion,
-                                    JointStream, LinearMotion, MotionLimits, StopMotion)
+                                    JointStream, LinearMotion, LinearPath, MotionLimits,
+                                    StopMotion)
 
 DT = 0.001
 LIMITS = MotionLimits.default()
@@ -91,7 +92,7 @@ def case_joint_jog() -> tuple[str, Callable[[int], object], int]:
 def case_lin() -> tuple[str, Callable[[int], object], int]:
     goal = forward_kinematics(Q0)
     goal[:3, 3] += (0.15, -0.25, 0.1)
-    m = LinearMotion(LIMITS, DT, Q0, goal)
+    m = LinearMotion(LinearPath.plan(LIMITS, Q0, goal), DT)
     return 'LinearMotion: 1-D Ruckig + slerp + IK every cycle', lambda k: m.step(), 1300
 
 

@@ -9,13 +9,14 @@ Each also runs through a CommandGuard, which must never fire on a motion's outpu
 """
 
 import math
+import pickle
 
 from lwr4_fri_bridge.errors import JointLimitError, MotionError, UnreachableError
 from lwr4_fri_bridge.kinematics import elbow_angle, forward_kinematics, inverse_kinematics
 from lwr4_fri_bridge.kinematics.pose import matrix_from_kuka
 from lwr4_fri_bridge.motion import (cartesian_step, CartesianJog, CommandGuard, joint_step,
-                                    JointJog, JointMotion, JointStream, LinearMotion, MotionLimits,
-                                    MotionState, plan_linear, Setpoint, StopMotion,
+                                    JointJog, JointMotion, JointStream, LinearMotion, LinearPath,
+                                    MotionLimits, MotionState, plan_linear, Setpoint, StopMotion,
                                     stream_violations)
 from lwr4_fri_bridge.motion.transforms import matrix_rotvec, rotvec_matrix
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS, N_JOINTS
@@ -259,8 +260,8 @@ def test_stop_motion_from_independent_joints():
 @pytest.mark.parametrize('dt', [0.004, 0.1])
 def test_lin_and_stream_at_other_cycle_times(dt):
     """LIN and a 100 Hz stream at 4 ms and 100 ms cycles: on the line / within limits."""
-    lin = LinearMotion(LIMITS, dt, Q0, lin_goal())
-    assert_on_segment(lin, run(lin, int(30 / dt)))
+    motion = lin(Q0, lin_goal(), dt)
+    assert_on_segment(motion, run(motion, int(30 / dt)))
     stream = JointStream(LIMITS, dt, Q0)
     every = max(1, round(0.01 / dt))
 
@@ -451,10 +452,16 @@ def lin_goal(q0=Q0, dp=(0.15, -0.25, 0.1), rot=(0.3, -0.2, 0.4), tool=None):
     return goal
 
 
+def lin(q0, goal, dt=DT, limits=LIMITS, **kwargs):
+    """Plan a LIN path (holding the elbow) and return its player."""
+    return LinearMotion(LinearPath.plan(limits, q0, goal, **kwargs), dt)
+
+
 def assert_on_segment(motion, stream, tool=None):
     """Every command (float32, as sent) on the segment and on the slerp, goal reached."""
-    p0, p1 = motion.start_pose[:3, 3], motion.goal_pose[:3, 3]
-    r0, r1 = motion.start_pose[:3, :3], motion.goal_pose[:3, :3]
+    path = motion.path
+    p0, p1 = path.start_pose[:3, 3], path.goal_pose[:3, 3]
+    r0, r1 = path.start_pose[:3, :3], path.goal_pose[:3, :3]
     axis_angle = np.array(matrix_rotvec(tuple((r0.T @ r1).ravel())))
     length = np.linalg.norm(p1 - p0)
     worst_line, worst_rot = 0.0, 0.0
@@ -475,11 +482,11 @@ def assert_on_segment(motion, stream, tool=None):
 
 def test_lin_is_straight_slerped_and_within_limits():
     """LIN with translation and rotation: on the line, on the slerp, goal within 1e-5 m."""
-    motion = LinearMotion(LIMITS, DT, Q0, lin_goal())
+    motion = lin(Q0, lin_goal())
     stream = run(motion, 20000)
     assert motion.done
     assert_on_segment(motion, stream)
-    assert elbow_angle(stream[-1]) == pytest.approx(motion.elbow, abs=1e-9)
+    assert elbow_angle(stream[-1]) == pytest.approx(motion.path.elbow, abs=1e-9)
 
 
 def test_plan_linear_turns_the_elbow_when_holding_it_breaks_a_limit():
@@ -489,13 +496,13 @@ def test_plan_linear_turns_the_elbow_when_holding_it_breaks_a_limit():
     sim_start = [math.radians(v) for v in (0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0)]
     q1 = inverse_kinematics(p1, sim_start)
     with pytest.raises(JointLimitError, match='elbow angle held'):
-        LinearMotion(LIMITS, DT, q1, p2)
+        LinearPath.plan(LIMITS, q1, p2)
     motion = plan_linear(LIMITS, DT, q1, p2)
-    assert motion.elbow_goal != motion.elbow
+    assert motion.path.elbow_goal != motion.path.elbow
     stream = run(motion, 40000)
     assert motion.done
     assert_on_segment(motion, stream)
-    assert elbow_angle(stream[-1]) == pytest.approx(motion.elbow_goal, abs=1e-6)
+    assert elbow_angle(stream[-1]) == pytest.approx(motion.path.elbow_goal, abs=1e-6)
     assert not stream_violations(stream, DT, LIMITS, quantised=True)
 
 
@@ -503,8 +510,7 @@ def test_lin_with_a_tool_and_an_override_change():
     """A 10 cm tool, override 100 -> 30 -> 100 % mid-path: still straight and within limits."""
     tool = np.eye(4)
     tool[:3, 3] = (0.02, 0.0, 0.1)
-    motion = LinearMotion(LIMITS, DT, Q0, lin_goal(tool=tool, dp=(0.1, 0.2, -0.05)),
-                          tool=tool)
+    motion = lin(Q0, lin_goal(tool=tool, dp=(0.1, 0.2, -0.05)), tool=tool)
 
     def hook(k, m):
         if k == 300:
@@ -518,10 +524,10 @@ def test_lin_with_a_tool_and_an_override_change():
 
 def test_lin_stop_stays_on_the_line():
     """stop() mid-LIN brakes along the segment and comes to rest on it."""
-    motion = LinearMotion(LIMITS, DT, Q0, lin_goal())
+    motion = lin(Q0, lin_goal())
     stream = run(motion, 5000, lambda k, m: m.stop() if k == 500 else None)
     assert motion.done and 0.1 < motion.path_parameter < 0.9
-    p0, p1 = motion.start_pose[:3, 3], motion.goal_pose[:3, 3]
+    p0, p1 = motion.path.start_pose[:3, 3], motion.path.goal_pose[:3, 3]
     x = forward_kinematics(stream[-1])[:3, 3]
     s = (x - p0) @ (p1 - p0) / np.linalg.norm(p1 - p0) ** 2
     assert np.linalg.norm(x - (p0 + s * (p1 - p0))) < 0.05e-3
@@ -532,8 +538,8 @@ def test_lin_slows_down_for_the_joints():
     fast = MotionLimits(velocity=LIMITS.velocity, acceleration=LIMITS.acceleration,
                         jerk=LIMITS.jerk, linear_velocity=3.0, linear_acceleration=7.5,
                         linear_jerk=75.0)
-    motion = LinearMotion(fast, DT, Q0, lin_goal(rot=(0.0, 0.0, 0.0)))
-    assert motion.slowdown < 1.0 and motion.slowdown_reason.startswith('joint ')
+    motion = lin(Q0, lin_goal(rot=(0.0, 0.0, 0.0)), limits=fast)
+    assert motion.path.slowdown < 1.0 and motion.path.slowdown_reason.startswith('joint ')
     run(motion, 20000, limits=fast)
 
 
@@ -553,7 +559,7 @@ def test_lin_refused_when_out_of_reach():
     goal = forward_kinematics(Q0)
     goal[:3, 3] *= (3.0, 3.0, 1.0)
     with pytest.raises(UnreachableError, match='leaves the reach at') as info:
-        LinearMotion(LIMITS, DT, Q0, goal)
+        LinearPath.plan(LIMITS, Q0, goal)
     assert info.value.distance_m > 0.0
 
 
@@ -572,21 +578,36 @@ def test_lin_refused_on_bad_input_and_moving_start():
     bad = goal.copy()
     bad[0, 3] = math.nan
     with pytest.raises(ValueError, match='finite'):
-        LinearMotion(LIMITS, DT, Q0, bad)
+        LinearPath.plan(LIMITS, Q0, bad)
     with pytest.raises(ValueError, match='4x4'):
-        LinearMotion(LIMITS, DT, Q0, goal[:3])
+        LinearPath.plan(LIMITS, Q0, goal[:3])
     sheared = goal.copy()
     sheared[0, 1] += 0.1
     with pytest.raises(ValueError, match='orthonormal'):
-        LinearMotion(LIMITS, DT, Q0, sheared)
+        LinearPath.plan(LIMITS, Q0, sheared)
     with pytest.raises(ValueError, match='7 values'):
-        LinearMotion(LIMITS, DT, Q0[:6], goal)
+        LinearPath.plan(LIMITS, Q0[:6], goal)
     moving = Setpoint(Q0, [0.1] + [0.0] * 6, [0.0] * N_JOINTS)
     with pytest.raises(MotionError, match='at rest'):
-        LinearMotion(LIMITS, DT, moving, goal)
+        LinearPath.plan(LIMITS, moving, goal)
 
 
 def test_lin_to_where_it_is_is_done_at_once():
     """A LIN to the current pose finishes without moving."""
-    motion = LinearMotion(LIMITS, DT, Q0, forward_kinematics(Q0))
+    motion = lin(Q0, forward_kinematics(Q0))
     assert motion.done and list(motion.step().q) == Q0
+
+
+def test_lin_path_is_plain_data_and_plays_the_same_after_pickling():
+    """The validated path pickles by itself; a player of the copy commands the same stream."""
+    path = LinearPath.plan(LIMITS, Q0, lin_goal())
+    copy = pickle.loads(pickle.dumps(path, pickle.HIGHEST_PROTOCOL))
+    assert copy == path
+    np.testing.assert_array_equal(copy.pose_at(0.4), path.pose_at(0.4))
+    original, played = LinearMotion(path, DT), LinearMotion(copy, DT, override=1.0)
+    for _ in range(3000):
+        assert played.step() == original.step()
+    played.start(Setpoint.at_rest(Q0))
+    moved = [q + 1e-3 for q in Q0]
+    with pytest.raises(MotionError, match='LIN was planned from a position the arm has left'):
+        LinearMotion(copy, DT).start(Setpoint.at_rest(moved))

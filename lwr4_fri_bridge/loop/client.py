@@ -30,7 +30,7 @@ from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Request, RequestKind, Snapshot
 from lwr4_fri_bridge.loop.transport import Listener, ProcessTransport, ThreadTransport, Transport
-from lwr4_fri_bridge.motion import cartesian_step, MotionLimits, plan_linear, Setpoint
+from lwr4_fri_bridge.motion import cartesian_step_path, MotionLimits, plan_linear_path, Setpoint
 from lwr4_fri_bridge.motion.common import check_within
 from lwr4_fri_bridge.motion.trajectory import plan_trajectory
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, N_JOINTS
@@ -139,12 +139,11 @@ class LoopClient:
         :param speed: TCP speed cap, m/s (None: the limits)
         :raises MotionError: the arm is moving, or the step cannot be done (reason given)
         """
-        snap = self._at_rest('a Cartesian step')
-        motion = cartesian_step(self._limits, snap.dt, Setpoint.at_rest(self._seed()),
-                                translation_m, rotation_rad, frame=frame,
-                                tool=self._tool_matrix(tool), speed=speed,
-                                override=self._override)
-        return self._post(RequestKind.MOVE_LINEAR, motion)
+        self._at_rest('a Cartesian step')
+        path = cartesian_step_path(self._limits, Setpoint.at_rest(self._seed()), translation_m,
+                                   rotation_rad, frame=frame, tool=self._tool_matrix(tool),
+                                   speed=speed)
+        return self._post(RequestKind.MOVE_LINEAR, path)
 
     def move_pose(self, pose: object, *, tool: str | None = None,
                   elbow_angle: float | None = None, with_path: bool = False
@@ -181,7 +180,7 @@ class LoopClient:
 
         The whole path is validated here, before anything moves; the arm must be at rest.
         The elbow angle is held if that stays within the joint limits, else it turns
-        smoothly along the path (:func:`~lwr4_fri_bridge.motion.plan_linear`).
+        smoothly along the path (:func:`~lwr4_fri_bridge.motion.plan_linear_path`).
 
         :param pose: 4x4 base -> TCP transform, metres
         :param tool: tool name (default: the active tool)
@@ -190,15 +189,14 @@ class LoopClient:
             where and why)
         :raises KinematicsError: a point of the path is unreachable or out of the joint range
         """
-        snap = self._at_rest('LIN')
-        motion = plan_linear(self._limits, snap.dt, Setpoint.at_rest(self._seed()), pose,
-                             tool=self._tool_matrix(tool), override=self._override)
-        handle = self._post(RequestKind.MOVE_LINEAR, motion)
+        self._at_rest('LIN')
+        path = plan_linear_path(self._limits, Setpoint.at_rest(self._seed()), pose,
+                                tool=self._tool_matrix(tool))
+        handle = self._post(RequestKind.MOVE_LINEAR, path)
         if not with_path:
             return handle
-        path = [frame_from_matrix(motion.pose_at(k / (PATH_SAMPLES - 1)))
-                for k in range(PATH_SAMPLES)]
-        return handle, path
+        return handle, [frame_from_matrix(path.pose_at(k / (PATH_SAMPLES - 1)))
+                        for k in range(PATH_SAMPLES)]
 
     def move_trajectory(self, points: list[tuple[tuple[float, ...], float]],
                         velocities: list[tuple[float, ...]] | None = None) -> MotionHandle:

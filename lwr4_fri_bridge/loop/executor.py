@@ -24,14 +24,13 @@ from __future__ import annotations
 
 from typing import Any, Callable, NamedTuple, Sequence
 
-from lwr4_fri_bridge.errors import BridgeError, MotionError
+from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.kinematics.frames import matrix_from_frame
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.goals import GoalBook
 from lwr4_fri_bridge.loop.messages import GoalStatus, MotionKind, Request, RequestKind
 from lwr4_fri_bridge.motion import (CartesianJog, CommandGuard, JointJog, JointMotion, JointStream,
-                                    LinearMotion, Motion, MotionLimits, Setpoint)
-from lwr4_fri_bridge.motion.common import check_planned_start
+                                    LinearMotion, LinearPath, Motion, MotionLimits, Setpoint)
 from lwr4_fri_bridge.motion.trajectory import TrajectoryPlan
 from lwr4_fri_bridge.robot_types import N_JOINTS
 
@@ -342,14 +341,9 @@ class MotionExecutor:
         motion.command(twist)
         return motion
 
-    def _build_linear(self, motion: LinearMotion, start: Setpoint) -> Motion:
-        dt = self._dt
-        check_planned_start(motion.setpoint.q, start, 'LIN', position_tol=1e-6,
-                            speed_tol=1e-9)
-        if motion.dt != dt:
-            raise MotionError(f'LIN was planned for a {motion.dt * 1e3:g} ms cycle; the '
-                              f'FRI cycle is {dt * 1e3:g} ms')
-        motion.set_override(self.override)
+    def _build_linear(self, path: LinearPath, start: Setpoint) -> Motion:
+        motion = LinearMotion(path, self._dt, override=self.override)
+        motion.start(start)
         return motion
 
     def _build_trajectory(self, plan: TrajectoryPlan, start: Setpoint) -> Motion:

@@ -84,7 +84,7 @@ class Request(NamedTuple):
     One request to the loop; ``payload`` depends on ``kind``.
 
     MOVE_JOINTS ``(goal, speed cap or None)``, STREAM_JOINTS and JOG_JOINTS a joint vector,
-    JOG_CARTESIAN ``(twist, frame)``, MOVE_LINEAR a planned ``LinearMotion``,
+    JOG_CARTESIAN ``(twist, frame)``, MOVE_LINEAR a validated ``LinearPath``,
     MOVE_TRAJECTORY a ``TrajectoryPlan``, SET_OVERRIDE a float, COMMAND_MODE a bool,
     SET_TOOL a name, SET_LIMITS a ``MotionLimits``; STOP and SHUTDOWN none.
     """

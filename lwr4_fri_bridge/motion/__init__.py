@@ -4,9 +4,9 @@
 Motion generation for the 1 kHz control loop: every commanded stream stays within the limits.
 
 Import every motion name from here (the implementation lives in ``common``, ``base``,
-``planner``, ``joint``, ``stream``, ``linear``, ``jog``, ``transforms``, ``trajectory``,
-``guard`` and ``stream_check`` of this package; ``base`` holds the state every motion shares and
-the override policy). No ROS, no sockets:
+``planner``, ``joint``, ``stream``, ``linear_path``, ``linear``, ``jog``, ``transforms``,
+``trajectory``, ``guard`` and ``stream_check`` of this package; ``base`` holds the state every
+motion shares and the override policy). No ROS, no sockets:
 each motion is an object the control loop steps once per FRI cycle.
 
 **Limits.** :class:`MotionLimits` holds per-joint velocity, acceleration and jerk limits, the
@@ -54,13 +54,16 @@ cycle stops the motion and is kept in ``motion.error``.
   Ruckig plan to zero (exact limits, no oscillation); targets are clamped into the range.
 - :class:`StopMotion` ``(limits, dt, start)``: a stop from any state;
   ``final_position`` is where it ends (plan a LIN from there while it runs).
-- :class:`LinearMotion` ``(limits, dt, start, goal, *, tool=None, override=1.0, elbow=None,
-  linear_speed=None, angular_speed=None)``: LIN, planned and validated in the constructor
-  (reach, joint range, singularities, joint speed/acceleration/jerk via path slow-down);
+- LIN: :meth:`LinearPath.plan` ``(limits, start, goal, *, tool=None, elbow=None,
+  elbow_goal=None, linear_speed=None, angular_speed=None)`` plans and validates the path
+  (reach, joint range, singularities, joint speed/acceleration/jerk via path slow-down) and
   raises UnreachableError / JointLimitError / MotionError with the place and the reason, or
-  ValueError for bad input, before anything moves. Must start at rest. ``elbow_goal`` lets
-  the elbow turn along the path; :func:`plan_linear` holds the elbow when it can and
-  otherwise picks the nearest goal elbow angle whose whole path validates.
+  ValueError for bad input, before anything moves; it must start at rest. ``elbow_goal`` lets
+  the elbow turn along the path; :func:`plan_linear_path` holds the elbow when it can and
+  otherwise picks the nearest goal elbow angle whose whole path validates. A
+  :class:`LinearPath` is plain data (it pickles); :class:`LinearMotion` ``(path, dt, *,
+  override=1.0)`` plays it, and :func:`plan_linear` ``(limits, dt, start, goal, *, tool,
+  override)`` does both.
 - :class:`JointJog` ``(limits, dt, start, *, override=1.0, timeout_s=0.1)``: ``command(v)``
   sets joint speeds and refreshes the dead-man; silence for ``timeout_s`` stops it.
 - :class:`CartesianJog` ``(limits, dt, start, *, frame='base'|'tool', tool=None,
@@ -68,7 +71,8 @@ cycle stops the motion and is kept in ``motion.error``.
   slows down near singularities and limits, halts (``blocked``) rather than break them.
 - Step jogs: :func:`joint_step` ``(limits, dt, start, increment, *, speed, override=1.0)``
   -> JointMotion; :func:`cartesian_step` ``(limits, dt, start, translation_m, rotation_rad,
-  *, frame, tool, speed, angular_speed, override)`` -> LinearMotion.
+  *, frame, tool, speed, angular_speed, override)`` -> LinearMotion (its path alone:
+  :func:`cartesian_step_path`).
 
 **The guard.** :class:`~lwr4_fri_bridge.motion.guard.CommandGuard` ``(limits, dt)`` checks every
 outgoing command: ``q_safe, result = guard.check(q)``; ``guard.reset(q)`` on every state
@@ -104,6 +108,7 @@ from lwr4_fri_bridge.motion.guard import CommandGuard, GuardResult, GuardRule
 from lwr4_fri_bridge.motion.jog import CartesianJog, JointJog
 from lwr4_fri_bridge.motion.joint import joint_step, JointMotion, StopMotion
 from lwr4_fri_bridge.motion.linear import cartesian_step, LinearMotion, plan_linear
+from lwr4_fri_bridge.motion.linear_path import cartesian_step_path, LinearPath, plan_linear_path
 from lwr4_fri_bridge.motion.stream import JointStream
 from lwr4_fri_bridge.motion.stream_check import quantisation_tolerance, stream_violations
 
@@ -112,7 +117,8 @@ MOTION_TYPES = (JointMotion, JointStream, StopMotion, JointJog, CartesianJog, Li
 
 __all__ = [
     'CartesianJog', 'CommandGuard', 'GuardResult', 'GuardRule', 'JointJog', 'JointMotion',
-    'JointStream', 'LinearMotion', 'MOTION_TYPES', 'Motion', 'MotionLimits', 'MotionState',
-    'Setpoint', 'StopMotion', 'cartesian_step', 'joint_step', 'plan_linear',
-    'quantisation_tolerance', 'stream_violations',
+    'JointStream', 'LinearMotion', 'LinearPath', 'MOTION_TYPES', 'Motion', 'MotionLimits',
+    'MotionState', 'Setpoint', 'StopMotion', 'cartesian_step', 'cartesian_step_path',
+    'joint_step', 'plan_linear', 'plan_linear_path', 'quantisation_tolerance',
+    'stream_violations',
 ]

@@ -12,8 +12,8 @@ from lwr4_fri_bridge.kinematics import (all_solutions, DEFAULT_WEIGHTS, DH_ALPHA
                                         matrix_from_kuka, rotation_from_abc, solution_family,
                                         target_rows)
 from lwr4_fri_bridge.kinematics.frames import (compose_frames, frame_from_matrix, IDENTITY_FRAME,
-                                               matrix_from_frame, normalised_frame, relative_frame,
-                                               rigid_frame)
+                                               inverse_frame, matrix_from_frame, normalised_frame,
+                                               relative_frame, rigid_frame)
 from lwr4_fri_bridge.kinematics.srs import BLEND_FAR_M, wrap_angle
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 import numpy as np
@@ -602,13 +602,15 @@ def test_frame_converters_round_trip():
     assert frame_from_matrix(np.eye(4)) == IDENTITY_FRAME
 
 
-def test_compose_and_relative_frames_are_the_matrix_products():
-    """compose_frames(a, b) is A @ B and relative_frame(a, b) is inv(A) @ B."""
+def test_compose_inverse_and_relative_frames_are_the_matrix_products():
+    """compose_frames(a, b) is A @ B, inverse_frame(a) inv(A), relative_frame(a, b) inv(A) @ B."""
     rng = np.random.default_rng(8)
     for qa, qb in zip(_random_q(rng, 10), _random_q(rng, 10)):
         a, b = forward_kinematics(qa), forward_kinematics(qb)
         fa, fb = frame_from_matrix(a), frame_from_matrix(b)
         np.testing.assert_allclose(matrix_from_frame(compose_frames(fa, fb)), a @ b,
+                                   atol=1e-12)
+        np.testing.assert_allclose(matrix_from_frame(inverse_frame(fa)), np.linalg.inv(a),
                                    atol=1e-12)
         np.testing.assert_allclose(matrix_from_frame(relative_frame(fa, fb)),
                                    np.linalg.inv(a) @ b, atol=1e-12)

@@ -15,7 +15,8 @@ microsecond each.
   check every pose and tool they are given with it); :func:`normalised_frame` accepts the
   rounding of typed-in values and re-orthonormalises (the goals and tools of Cartesian
   motions, whose products must stay rigid along a whole path);
-- :func:`compose_frames` and :func:`relative_frame` are ``a @ b`` and ``inv(a) @ b``.
+- :func:`compose_frames`, :func:`inverse_frame` and :func:`relative_frame` are ``a @ b``,
+  ``inv(a)`` and ``inv(a) @ b``.
 
 numpy only; nothing here imports from the rest of the package.
 """
@@ -133,6 +134,14 @@ def compose_frames(a: Frame12, b: Frame12) -> Frame12:
             a10 * b02 + a11 * b12 + a12 * b22, a10 * b03 + a11 * b13 + a12 * b23 + a13,
             a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11 + a22 * b21,
             a20 * b02 + a21 * b12 + a22 * b22, a20 * b03 + a21 * b13 + a22 * b23 + a23)
+
+
+def inverse_frame(a: Frame12) -> Frame12:
+    """Return ``inv(a)`` for a rigid transform given as 12 floats: ``[R^T | -R^T p]``."""
+    a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23 = a
+    return (a00, a10, a20, -(a00 * a03 + a10 * a13 + a20 * a23),
+            a01, a11, a21, -(a01 * a03 + a11 * a13 + a21 * a23),
+            a02, a12, a22, -(a02 * a03 + a12 * a13 + a22 * a23))
 
 
 def relative_frame(a: Frame12, b: Frame12) -> Frame12:

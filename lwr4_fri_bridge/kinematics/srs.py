@@ -54,7 +54,7 @@ from typing import NamedTuple
 
 from lwr4_fri_bridge.errors import KinematicsError, UnreachableError
 from lwr4_fri_bridge.kinematics.chain import D_BS, D_EW, D_SE, D_WF, joint_floats
-from lwr4_fri_bridge.kinematics.frames import Frame12, rigid_frame
+from lwr4_fri_bridge.kinematics.frames import compose_frames, Frame12, inverse_frame, rigid_frame
 from lwr4_fri_bridge.robot_types import FloatArray, JOINT_NAMES_FRI, JointLimits, N_JOINTS
 
 #: Below this ``|sin|`` of A2 or A5 the shoulder or wrist counts as singular (seed rule).
@@ -163,19 +163,7 @@ def target_rows(pose: Sequence[Sequence[float]] | FloatArray,
     rows = rigid_frame(pose, 'pose')
     if tool is None:
         return rows
-    t = rigid_frame(tool, 'tool')
-    a00, a01, a02, a03, a10, a11, a12, a13, a20, a21, a22, a23 = rows
-    t00, t01, t02, t03, t10, t11, t12, t13, t20, t21, t22, t23 = t
-    # pose * inverse(tool): the inverse tool rotation is the transpose, its origin -R^T p.
-    i03 = -(t00 * t03 + t10 * t13 + t20 * t23)
-    i13 = -(t01 * t03 + t11 * t13 + t21 * t23)
-    i23 = -(t02 * t03 + t12 * t13 + t22 * t23)
-    return (a00 * t00 + a01 * t01 + a02 * t02, a00 * t10 + a01 * t11 + a02 * t12,
-            a00 * t20 + a01 * t21 + a02 * t22, a00 * i03 + a01 * i13 + a02 * i23 + a03,
-            a10 * t00 + a11 * t01 + a12 * t02, a10 * t10 + a11 * t11 + a12 * t12,
-            a10 * t20 + a11 * t21 + a12 * t22, a10 * i03 + a11 * i13 + a12 * i23 + a13,
-            a20 * t00 + a21 * t01 + a22 * t02, a20 * t10 + a21 * t11 + a22 * t12,
-            a20 * t20 + a21 * t21 + a22 * t22, a20 * i03 + a21 * i13 + a22 * i23 + a23)
+    return compose_frames(rows, inverse_frame(rigid_frame(tool, 'tool')))
 
 
 def geometry(rows: Frame12) -> Geometry:

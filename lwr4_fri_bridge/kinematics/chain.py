@@ -210,6 +210,47 @@ def joint_frames(q: Sequence[float] | FloatArray) -> FloatArray:
     return out
 
 
+def link_frames(q: Sequence[float]) -> list[Frame12]:
+    """
+    Return the frames of links 1..7 in the base frame as 12 floats each.
+
+    Each frame holds its x, y and z axes (unit vectors) and then its origin, metres, all in
+    base coordinates: ``(xx, xy, xz, yx, yy, yz, zx, zy, zz, px, py, pz)``; this is not the
+    row-major ``[R|p]`` layout of :data:`Frame12` poses but its column order, the cheapest
+    for the Jacobian. Python floats: the scalar path for callers that run every cycle.
+
+    :param q: seven joint angles as Python floats, rad
+    """
+    return _frames(q)
+
+
+def jacobian_rows(frames: Sequence[Sequence[float]], point: tuple[float, float, float]
+                  ) -> tuple[list[float], ...]:
+    """
+    Return the six rows of the geometric Jacobian of ``point`` from :func:`link_frames`.
+
+    Rows are the linear velocity x, y, z of ``point`` (m/s per rad/s) and then the angular
+    velocity x, y, z (rad/s per rad/s), base coordinates, seven joints each.
+
+    :param frames: :func:`link_frames` of the joint angles
+    :param point: the point whose velocity the rows map to, base coordinates, metres
+    """
+    px, py, pz = point
+    lin_x, lin_y, lin_z = [], [], []
+    ang_x, ang_y, ang_z = [], [], []
+    zx, zy, zz, ox, oy, oz = 0.0, 0.0, 1.0, 0.0, 0.0, 0.0
+    for f in frames:
+        rx, ry, rz = px - ox, py - oy, pz - oz
+        lin_x.append(zy * rz - zz * ry)
+        lin_y.append(zz * rx - zx * rz)
+        lin_z.append(zx * ry - zy * rx)
+        ang_x.append(zx)
+        ang_y.append(zy)
+        ang_z.append(zz)
+        zx, zy, zz, ox, oy, oz = f[6], f[7], f[8], f[9], f[10], f[11]
+    return lin_x, lin_y, lin_z, ang_x, ang_y, ang_z
+
+
 def jacobian(q: Sequence[float] | FloatArray,
              tool: Sequence[Sequence[float]] | FloatArray | None = None) -> FloatArray:
     """
@@ -234,18 +275,4 @@ def jacobian(q: Sequence[float] | FloatArray,
         px += f7[0] * tx + f7[3] * ty + f7[6] * tz
         py += f7[1] * tx + f7[4] * ty + f7[7] * tz
         pz += f7[2] * tx + f7[5] * ty + f7[8] * tz
-    lin_x, lin_y, lin_z = [], [], []
-    ang_x, ang_y, ang_z = [], [], []
-    axis_origin = ((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
-    for i in range(N_JOINTS):
-        (zx, zy, zz), (ox, oy, oz) = axis_origin
-        rx, ry, rz = px - ox, py - oy, pz - oz
-        lin_x.append(zy * rz - zz * ry)
-        lin_y.append(zz * rx - zx * rz)
-        lin_z.append(zx * ry - zy * rx)
-        ang_x.append(zx)
-        ang_y.append(zy)
-        ang_z.append(zz)
-        f = frames[i]
-        axis_origin = ((f[6], f[7], f[8]), (f[9], f[10], f[11]))
-    return np.array((lin_x, lin_y, lin_z, ang_x, ang_y, ang_z))
+    return np.array(jacobian_rows(frames, (px, py, pz)))

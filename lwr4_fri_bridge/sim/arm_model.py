@@ -32,6 +32,7 @@ import math
 from typing import NamedTuple
 
 from lwr4_fri_bridge.kinematics import chain
+from lwr4_fri_bridge.kinematics.chain import jacobian_rows, link_frames
 from lwr4_fri_bridge.kinematics.frames import Frame12, IDENTITY_FRAME, relative_frame
 from lwr4_fri_bridge.robot_types import JointLimits, LWR4_LIMITS, N_JOINTS
 import numpy as np
@@ -75,18 +76,6 @@ class ArmData(NamedTuple):
     temperature: tuple[float, ...]
 
 
-def link_frames(q: tuple[float, ...]) -> list[Frame12]:
-    """
-    Return frames 1..7 of the chain as 12 floats each, columns x, y, z, then the origin.
-
-    One pass of :mod:`lwr4_fri_bridge.kinematics.chain` (its ``_frames``; the chain has no
-    public name for the frames as floats yet) for the Jacobian and the model terms.
-
-    :param q: seven joint angles as Python floats, rad
-    """
-    return chain._frames(q)
-
-
 def wire_jacobian(frames: list[Frame12]) -> tuple[float, ...]:
     """
     Return the flange Jacobian as the wire's 42 floats: rows X, Y, Z, RZ, RY, RX.
@@ -95,22 +84,10 @@ def wire_jacobian(frames: list[Frame12]) -> tuple[float, ...]:
     the same order, on the same link frames), without the numpy array that costs a moving
     1 kHz cycle about 40 us on the development VM.
 
-    :param frames: :func:`link_frames` of the joint angles
+    :param frames: :func:`~lwr4_fri_bridge.kinematics.chain.link_frames` of the joint angles
     """
     f7 = frames[6]
-    px, py, pz = f7[9], f7[10], f7[11]
-    lin_x, lin_y, lin_z = [], [], []
-    ang_x, ang_y, ang_z = [], [], []
-    (zx, zy, zz), (ox, oy, oz) = (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)
-    for f in frames:
-        rx, ry, rz = px - ox, py - oy, pz - oz
-        lin_x.append(zy * rz - zz * ry)
-        lin_y.append(zz * rx - zx * rz)
-        lin_z.append(zx * ry - zy * rx)
-        ang_x.append(zx)
-        ang_y.append(zy)
-        ang_z.append(zz)
-        zx, zy, zz, ox, oy, oz = f[6], f[7], f[8], f[9], f[10], f[11]
+    lin_x, lin_y, lin_z, ang_x, ang_y, ang_z = jacobian_rows(frames, (f7[9], f7[10], f7[11]))
     return tuple(lin_x + lin_y + lin_z + ang_z + ang_y + ang_x)
 
 

@@ -17,7 +17,8 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from lwr4_fri_bridge.kinematics import forward_kinematics
-from lwr4_fri_bridge.kinematics.pose import matrix_from_kuka, quaternion_from_matrix
+from lwr4_fri_bridge.kinematics.pose import (kuka_from_matrix, matrix_from_kuka,
+                                             quaternion_from_matrix)
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose, ns_from_time, time_from_ns
 from nav_msgs.srv import GetPlan
 import numpy as np
@@ -471,6 +472,33 @@ def test_lwr4_move_waits_for_its_goal_and_says_why_not(bridge):
     result = _lwr4_move(bridge, 'pose', '1500', '0', '300', '0', '0', '0')
     assert result.returncode == 1, result
     assert 'refused' in result.stderr and 'reach' in result.stderr, result.stderr
+
+
+def _param(bridge: Bridge, name: str):
+    value = bridge.call(GetParameters, 'get_parameters',
+                        GetParameters.Request(names=[name])).values[0]
+    return value.double_value if value.type == ParameterType.PARAMETER_DOUBLE \
+        else value.string_value
+
+
+def test_lwr4_move_speed_and_tool_apply_to_that_goal_only(bridge):
+    """--speed and --tool act on their goal, and the node's parameters are as before after."""
+    assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
+    assert (_param(bridge, 'speed_override'), _param(bridge, 'active_tool')) == (1.0, 'flange')
+    result = _lwr4_move(bridge, 'joints', '--speed', '50',
+                        *(f'{math.degrees(v):.9f}' for v in _joint_goal(bridge, {0: 3.0})))
+    assert result.returncode == 0, result
+    assert _param(bridge, 'speed_override') == 1.0
+    tool1 = matrix_from_pose(bridge.tcp.pose) @ matrix_from_kuka([0.0, 0.0, 100.0, 0, 0, 0])
+    target = tool1.copy()
+    target[0, 3] += 0.02
+    xyzabc = kuka_from_matrix(target)
+    result = _lwr4_move(bridge, 'pose', '--tool', 'tool1', *(f'{v:.9f}' for v in xyzabc))
+    assert result.returncode == 0, result
+    assert _param(bridge, 'active_tool') == 'flange'
+    bridge.spin_for(0.1)
+    reached = matrix_from_pose(bridge.tcp.pose) @ matrix_from_kuka([0.0, 0.0, 100.0, 0, 0, 0])
+    np.testing.assert_allclose(reached[:3, 3], target[:3, 3], atol=1e-5)
 
 
 def test_diagnostics_report_the_link(bridge):

@@ -11,6 +11,9 @@ Examples::
     lwr4_move stop
 
 It waits for the motion to end and prints the reached pose, or the reason in plain words.
+``--speed`` and ``--tool`` apply to this one goal: the node's ``speed_override`` and
+``active_tool`` are set for it and put back as they were when the goal ends (or fails, or
+the command is interrupted), so a later move without them runs as before.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalState
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -98,13 +101,24 @@ class MoveClient(Node):
             raise RuntimeError(f'{name} did not answer within {timeout_s:g} s')
         return future.result()
 
+    def get_parameter_value(self, name: str, timeout_s: float) -> ParameterValue:
+        """Return the value of one parameter of the bridge, as the parameter service gives it."""
+        request = GetParameters.Request(names=[name])
+        return self.call(GetParameters, 'get_parameters', request, timeout_s).values[0]
+
     def set_parameter(self, name: str, value, timeout_s: float) -> None:
-        """Set one parameter of the bridge; raise RuntimeError with the node's reason."""
-        pv = ParameterValue()
-        if isinstance(value, str):
-            pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+        """
+        Set one parameter of the bridge; raise RuntimeError with the node's reason.
+
+        :param value: a str, a number, or a ``ParameterValue`` as :meth:`get_parameter_value`
+            returned it
+        """
+        if isinstance(value, ParameterValue):
+            pv = value
+        elif isinstance(value, str):
+            pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
         else:
-            pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, float(value)
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
         request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)])
         result = self.call(SetParameters, 'set_parameters', request, timeout_s).results[0]
         if not result.successful:
@@ -155,10 +169,28 @@ def _report(client: MoveClient, goal: GoalReport) -> int:
 
 
 def _run(args: argparse.Namespace, client: MoveClient) -> int:
+    """Run the command with its per-goal options, then put the node's parameters back."""
+    options = {}
     if args.speed is not None:
-        client.set_parameter('speed_override', args.speed / 100.0, args.timeout)
+        options['speed_override'] = args.speed / 100.0
     if getattr(args, 'tool', None):
-        client.set_parameter('active_tool', args.tool, args.timeout)
+        options['active_tool'] = args.tool
+    saved = {}
+    try:
+        for name, value in options.items():
+            before = client.get_parameter_value(name, args.timeout)
+            client.set_parameter(name, value, args.timeout)
+            saved[name] = before
+        return _command(args, client)
+    finally:
+        for name, before in saved.items():
+            try:
+                client.set_parameter(name, before, args.timeout)
+            except RuntimeError as err:
+                print(f'could not put {name} back: {err}', file=sys.stderr)
+
+
+def _command(args: argparse.Namespace, client: MoveClient) -> int:
     stamp = time.time_ns()
     if args.command == 'stop':
         result = client.call(Trigger, 'stop', Trigger.Request(), args.timeout)
@@ -187,9 +219,18 @@ def _run(args: argparse.Namespace, client: MoveClient) -> int:
     return _report(client, client.wait_goal(stamp, args.motion_timeout))
 
 
+EPILOG = """\
+--speed and --tool apply to this one goal only: the node's speed_override and
+active_tool are set for it and put back as they were when the goal ends."""
+SPEED_HELP = ("speed override for this goal, percent (1..100); the node's speed_override "
+              'is put back afterwards')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser."""
-    parser = argparse.ArgumentParser(prog='lwr4_move', description=__doc__.strip().split('\n')[0])
+    parser = argparse.ArgumentParser(prog='lwr4_move', description=__doc__.strip().split('\n')[0],
+                                     epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--bridge', default='/lwr4_fri_bridge',
                         help='bridge node name with namespace (default /lwr4_fri_bridge)')
     parser.add_argument('--timeout', type=float, default=10.0, help='service timeout, s')
@@ -199,12 +240,13 @@ def build_parser() -> argparse.ArgumentParser:
     pose = sub.add_parser('pose', help='move the active tool to X Y Z (mm) A B C (deg)')
     pose.add_argument('values', type=float, nargs=6, metavar='X Y Z A B C')
     pose.add_argument('--lin', action='store_true', help='straight line (LIN) instead of PTP')
-    pose.add_argument('--tool', help='make this tool active first (flange, tool1, tool2)')
-    pose.add_argument('--speed', type=float, help='speed override, percent (1..100)')
+    pose.add_argument('--tool', help='the tool for this goal (flange, tool1, tool2); the '
+                      "node's active_tool is put back afterwards")
+    pose.add_argument('--speed', type=float, help=SPEED_HELP)
     joints = sub.add_parser('joints', help='move to 7 joint angles (A1 A2 E1 A3 A4 A5 A6)')
     joints.add_argument('values', type=float, nargs=7, metavar='Q')
     joints.add_argument('--rad', action='store_true', help='values are radians, not degrees')
-    joints.add_argument('--speed', type=float, help='speed override, percent (1..100)')
+    joints.add_argument('--speed', type=float, help=SPEED_HELP)
     stop = sub.add_parser('stop', help='stop any motion')
     stop.set_defaults(speed=None)
     return parser

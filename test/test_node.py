@@ -463,15 +463,59 @@ def _lwr4_move(bridge: Bridge, *args: str) -> subprocess.CompletedProcess:
 
 
 def test_lwr4_move_waits_for_its_goal_and_says_why_not(bridge):
-    """lwr4_move reaches a joint goal (exit 0); an unreachable pose is refused, with why."""
+    """lwr4_move reaches a joint goal (exit 0); an unreachable pose is refused (3), with why."""
     assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
     goal = _joint_goal(bridge, {0: 4.0, 5: -3.0})
     result = _lwr4_move(bridge, 'joints', '--rad', *(f'{v:.12f}' for v in goal))
     assert result.returncode == 0 and 'done' in result.stdout, result
+    assert 'reached' in result.stdout, result
     np.testing.assert_allclose(bridge.joints(), goal, atol=1e-6)
     result = _lwr4_move(bridge, 'pose', '1500', '0', '300', '0', '0', '0')
-    assert result.returncode == 1, result
+    assert result.returncode == 3, result
     assert 'refused' in result.stderr and 'reach' in result.stderr, result.stderr
+    assert 'reached' not in result.stdout, result.stdout
+    result = _lwr4_move(bridge, 'joints', '400', '0', '0', '0', '0', '0', '0')
+    assert result.returncode == 3 and 'refused' in result.stderr, result
+    assert 'reached' not in result.stdout, result.stdout
+
+
+def test_lwr4_move_exit_codes_tell_scripts_what_happened(bridge):
+    """Usage 2 with a clear count, cancelled 1, timed out 4, no such node 5; --help lists them."""
+    result = _lwr4_move(bridge, 'pose', '1', '2', '3', '4', '5')
+    assert result.returncode == 2, result
+    assert 'pose needs 6 numbers' in result.stderr and 'got 5' in result.stderr, result.stderr
+    assert result.stderr.count('X Y Z A B C') == 1, result.stderr
+    help_text = _lwr4_move(bridge, '--help').stdout
+    for line in ('0    the goal was reached', '1    the motion failed', '3    the bridge refused',
+                 '4    the bridge did not answer', '5    no bridge node'):
+        assert line in help_text, help_text
+    result = subprocess.run([sys.executable, '-m', 'lwr4_fri_bridge.ros.move_cli', '--bridge',
+                             '/no_such_arm', '--timeout', '1', 'stop'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 5 and '/no_such_arm' in result.stderr, result
+    assert 'Traceback' not in result.stderr, result.stderr
+    assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
+    far = [f'{math.degrees(v):.9f}' for v in _joint_goal(bridge, {0: -40.0})]
+    result = _lwr4_move(bridge, '--motion-timeout', '0.5', 'joints', '--speed', '10', *far)
+    assert result.returncode == 4 and 'did not end within' in result.stderr, result
+    assert bridge.call(Trigger, 'stop', Trigger.Request()).success
+    assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 10.0)
+    mover = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.ros.move_cli', '--bridge',
+                              bridge.bridge, 'joints', '--speed', '10',
+                              *(f'{math.degrees(v):.9f}' for v in
+                                _joint_goal(bridge, {0: 40.0}))],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert bridge.spin_until(lambda: bridge.status.get('motion') == 'JOINT', 30.0), \
+            bridge.status
+        assert bridge.call(Trigger, 'stop', Trigger.Request()).success
+        out, err = mover.communicate(timeout=60)
+    finally:
+        if mover.poll() is None:
+            mover.kill()
+    assert mover.returncode == 1 and 'the motion was cancelled' in err, (out, err)
+    assert 'reached' not in out and 'stopped at' in out, out
+    assert _param(bridge, 'speed_override') == 1.0
 
 
 def _param(bridge: Bridge, name: str):

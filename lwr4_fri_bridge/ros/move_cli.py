@@ -10,7 +10,8 @@ Examples::
     lwr4_move joints 0 30 0 -60 0 60 0             # degrees (--rad for radians)
     lwr4_move stop
 
-It waits for the motion to end and prints the reached pose, or the reason in plain words.
+It waits for the motion to end and prints the reached pose, or the reason in plain words;
+the exit code says how it ended (listed in ``--help`` and ``msg_docs/ros_interface.md``).
 ``--speed`` and ``--tool`` apply to this one goal: the node's ``speed_override`` and
 ``active_tool`` are set for it and put back as they were when the goal ends (or fails, or
 the command is interrupted), so a later move without them runs as before.
@@ -38,6 +39,40 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+
+
+#: Exit codes, as ``lwr4_move --help`` and ``msg_docs/ros_interface.md`` list them.
+EXIT_REACHED = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+EXIT_REFUSED = 3
+EXIT_TIMED_OUT = 4
+EXIT_NODE_NOT_FOUND = 5
+EXIT_INTERRUPTED = 130
+
+
+class MoveError(RuntimeError):
+    """The command could not be carried out; :attr:`exit_code` says how."""
+
+    exit_code = EXIT_FAILED
+
+
+class Refused(MoveError):
+    """The bridge turned a request down (a goal or a parameter value)."""
+
+    exit_code = EXIT_REFUSED
+
+
+class TimedOut(MoveError):
+    """The bridge did not answer, or the motion did not end, in time."""
+
+    exit_code = EXIT_TIMED_OUT
+
+
+class NodeNotFound(MoveError):
+    """No bridge node with the given name in this ROS domain."""
+
+    exit_code = EXIT_NODE_NOT_FOUND
 
 
 class MoveClient(Node):
@@ -91,14 +126,14 @@ class MoveClient(Node):
         return predicate()
 
     def call(self, srv_type, name: str, request, timeout_s: float):
-        """Call a service of the bridge; raise RuntimeError with a plain reason on failure."""
+        """Call a service of the bridge; raise a MoveError saying why on failure."""
         client = self.create_client(srv_type, f'{self._bridge}/{name}')
         if not client.wait_for_service(timeout_sec=timeout_s):
-            raise RuntimeError(f'the bridge node {self._bridge!r} does not offer {name} '
+            raise NodeNotFound(f'the bridge node {self._bridge!r} does not offer {name} '
                                '(is lwr4_bridge running, in this ROS domain?)')
         future = client.call_async(request)
         if not self.spin_until(future.done, timeout_s):
-            raise RuntimeError(f'{name} did not answer within {timeout_s:g} s')
+            raise TimedOut(f'{name} did not answer within {timeout_s:g} s')
         return future.result()
 
     def get_parameter_value(self, name: str, timeout_s: float) -> ParameterValue:
@@ -108,7 +143,7 @@ class MoveClient(Node):
 
     def set_parameter(self, name: str, value, timeout_s: float) -> None:
         """
-        Set one parameter of the bridge; raise RuntimeError with the node's reason.
+        Set one parameter of the bridge; raise Refused with the node's reason.
 
         :param value: a str, a number, or a ``ParameterValue`` as :meth:`get_parameter_value`
             returned it
@@ -122,7 +157,7 @@ class MoveClient(Node):
         request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)])
         result = self.call(SetParameters, 'set_parameters', request, timeout_s).results[0]
         if not result.successful:
-            raise RuntimeError(f'the bridge refused {name} = {value!r}: {result.reason}')
+            raise Refused(f'the bridge refused {name} = {value!r}: {result.reason}')
 
     def wait_goal(self, stamp_ns: int, timeout_s: float) -> GoalReport:
         """Wait until motion_status reports the goal with ``stamp_ns`` as ended; return it."""
@@ -130,8 +165,8 @@ class MoveClient(Node):
             last = GoalReport.from_last_values(self.status)
             return last if last and last.stamp_ns == stamp_ns and last.state.done else None
         if not self.spin_until(ended, timeout_s):
-            raise RuntimeError(f'the motion did not end within {timeout_s:g} s '
-                               f'({self.status.get("message", "no status")})')
+            raise TimedOut(f'the motion did not end within {timeout_s:g} s '
+                           f'({self.status.get("message", "no status")})')
         return ended()
 
 
@@ -153,19 +188,24 @@ def format_kuka(values: tuple[float, ...]) -> str:
 
 
 def _report(client: MoveClient, goal: GoalReport) -> int:
+    """Print how the goal ended and where the arm is; return the exit code."""
+    if goal.state is GoalState.REFUSED:
+        print(f'refused: {goal.reason or "no reason given"}', file=sys.stderr)
+        return EXIT_REFUSED
+    where = 'reached   ' if goal.state is GoalState.SUCCEEDED else 'stopped at'
     tcp = client.tcp_pose()
     if tcp is not None:
-        print('reached   ' + format_kuka(kuka_from_matrix(matrix_from_pose(tcp.pose))))
+        print(where + format_kuka(kuka_from_matrix(matrix_from_pose(tcp.pose))))
     joints = client.commanded_joints()
     if joints is not None:
         print('joints    ' + '  '.join(f'{math.degrees(v):8.3f}' for v in joints.position)
               + ' deg')
     if goal.state is GoalState.SUCCEEDED:
         print('done')
-        return 0
-    print(f'not done: the motion was {goal.state.name.lower()}'
-          + (f': {goal.reason}' if goal.reason else ''), file=sys.stderr)
-    return 1
+        return EXIT_REACHED
+    verb = 'was cancelled' if goal.state is GoalState.CANCELLED else 'failed'
+    print(f'the motion {verb}' + (f': {goal.reason}' if goal.reason else ''), file=sys.stderr)
+    return EXIT_FAILED
 
 
 def _run(args: argparse.Namespace, client: MoveClient) -> int:
@@ -186,7 +226,7 @@ def _run(args: argparse.Namespace, client: MoveClient) -> int:
         for name, before in saved.items():
             try:
                 client.set_parameter(name, before, args.timeout)
-            except RuntimeError as err:
+            except MoveError as err:
                 print(f'could not put {name} back: {err}', file=sys.stderr)
 
 
@@ -195,7 +235,7 @@ def _command(args: argparse.Namespace, client: MoveClient) -> int:
     if args.command == 'stop':
         result = client.call(Trigger, 'stop', Trigger.Request(), args.timeout)
         print(result.message)
-        return 0 if result.success else 1
+        return EXIT_REACHED if result.success else EXIT_FAILED
     if args.command == 'pose':
         target = list(args.values)
         print('target    ' + format_kuka(tuple(target)))
@@ -204,24 +244,34 @@ def _command(args: argparse.Namespace, client: MoveClient) -> int:
         service = 'move_linear' if args.lin else 'move_to_pose'
         result = client.call(GetPlan, service, request, args.timeout)
         if not result.plan.poses:
-            goal = client.wait_goal(stamp, args.timeout)
-            print(f'refused: {goal.reason}', file=sys.stderr)
-            return 1
+            return _report(client, client.wait_goal(stamp, args.timeout))
     else:
         values = [v if args.rad else math.radians(v) for v in args.values]
         msg = JointState(position=values)
         msg.header.stamp = time_from_ns(stamp)
         if not client.spin_until(lambda: client.joint_pub.get_subscription_count() > 0,
                                  args.timeout):
-            print('the bridge node does not listen on joint_command', file=sys.stderr)
-            return 1
+            raise NodeNotFound(f'the bridge node {args.bridge!r} does not listen on '
+                               'joint_command (is lwr4_bridge running, in this ROS domain?)')
         client.joint_pub.publish(msg)
     return _report(client, client.wait_goal(stamp, args.motion_timeout))
 
 
-EPILOG = """\
+EPILOG = f"""\
 --speed and --tool apply to this one goal only: the node's speed_override and
-active_tool are set for it and put back as they were when the goal ends."""
+active_tool are set for it and put back as they were when the goal ends.
+
+exit codes:
+  {EXIT_REACHED}    the goal was reached (stop: the arm is at rest)
+  {EXIT_FAILED}    the motion failed or was cancelled (the reason is printed)
+  {EXIT_USAGE}    wrong command line
+  {EXIT_REFUSED}    the bridge refused the goal or an option's value; nothing moved
+  {EXIT_TIMED_OUT}    the bridge did not answer, or the motion did not end, in time
+  {EXIT_NODE_NOT_FOUND}    no bridge node of that name in this ROS domain
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C)"""
+USAGE_HEAD = 'lwr4_move [--bridge BRIDGE] [--timeout S] [--motion-timeout S]'
+#: How many numbers each goal command takes, and what they are.
+COUNTS = {'pose': (6, 'X Y Z (mm) A B C (deg)'), 'joints': (7, 'A1 A2 E1 A3 A4 A5 A6')}
 SPEED_HELP = ("speed override for this goal, percent (1..100); the node's speed_override "
               'is put back afterwards')
 
@@ -237,36 +287,51 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--motion-timeout', type=float, default=120.0,
                         help='how long to wait for the motion, s')
     sub = parser.add_subparsers(dest='command', required=True)
-    pose = sub.add_parser('pose', help='move the active tool to X Y Z (mm) A B C (deg)')
-    pose.add_argument('values', type=float, nargs=6, metavar='X Y Z A B C')
+    pose = sub.add_parser('pose', usage=f'{USAGE_HEAD} pose [-h] [--lin] [--tool TOOL] '
+                          '[--speed SPEED] X Y Z A B C',
+                          help='move the active tool to X Y Z (mm) A B C (deg)')
+    pose.add_argument('values', type=float, nargs='+', metavar='X Y Z A B C',
+                      help='X Y Z in mm, A B C in degrees (KUKA frame of the tool)')
     pose.add_argument('--lin', action='store_true', help='straight line (LIN) instead of PTP')
     pose.add_argument('--tool', help='the tool for this goal (flange, tool1, tool2); the '
                       "node's active_tool is put back afterwards")
     pose.add_argument('--speed', type=float, help=SPEED_HELP)
-    joints = sub.add_parser('joints', help='move to 7 joint angles (A1 A2 E1 A3 A4 A5 A6)')
-    joints.add_argument('values', type=float, nargs=7, metavar='Q')
+    joints = sub.add_parser('joints', usage=f'{USAGE_HEAD} joints [-h] [--rad] '
+                            '[--speed SPEED] A1 A2 E1 A3 A4 A5 A6',
+                            help='move to 7 joint angles (A1 A2 E1 A3 A4 A5 A6)')
+    joints.add_argument('values', type=float, nargs='+', metavar='A1 A2 E1 A3 A4 A5 A6',
+                        help='7 joint angles, degrees (--rad: radians)')
     joints.add_argument('--rad', action='store_true', help='values are radians, not degrees')
     joints.add_argument('--speed', type=float, help=SPEED_HELP)
     stop = sub.add_parser('stop', help='stop any motion')
     stop.set_defaults(speed=None)
+    parser.subparsers = {'pose': pose, 'joints': joints}
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command in COUNTS:
+        count, names = COUNTS[args.command]
+        if len(args.values) != count:
+            parser.subparsers[args.command].error(
+                f'{args.command} needs {count} numbers, {names}; got {len(args.values)}')
     if args.speed is not None and not 1.0 <= args.speed <= 100.0:
-        print(f'--speed {args.speed:g} is outside 1..100 percent', file=sys.stderr)
-        return 2
+        parser.subparsers[args.command].error(f'--speed {args.speed:g} is outside 1..100 percent')
     rclpy.init()
     client = MoveClient(args.bridge)
     try:
         return _run(args, client)
-    except (RuntimeError, ValueError) as err:
+    except MoveError as err:
         print(f'error: {err}', file=sys.stderr)
-        return 1
+        return err.exit_code
+    except ValueError as err:  # e.g. a pose of non-finite numbers
+        print(f'error: {err}', file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
     finally:
         client.destroy_node()
         rclpy.try_shutdown()

@@ -54,14 +54,20 @@ def _free_port() -> int:
 class Bridge:
     """The simulator and the bridge node as processes, plus a client node in this process."""
 
-    def __init__(self, sim_args: tuple[str, ...] = (), namespace: str = '') -> None:
-        """Start both processes and the client; wait for the first joint_states."""
+    def __init__(self, sim_args: tuple[str, ...] = (), namespace: str = '',
+                 node_log: Path | None = None) -> None:
+        """
+        Start both processes and the client; wait for the first joint_states.
+
+        :param node_log: write the node's stderr (its log) to this file
+        """
         port = _free_port()
         env = dict(os.environ)
         remap = ['-r', f'__ns:={namespace}'] if namespace else []
         self.node_proc = subprocess.Popen(
             [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args', *remap,
-             '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1'], env=env)
+             '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1'], env=env,
+            stderr=node_log.open('w') if node_log else None)
         bridge = f'{namespace}{BRIDGE}'
         self.bridge = bridge
         self.sim = subprocess.Popen(
@@ -411,7 +417,7 @@ def test_stop_and_command_mode_services(bridge):
     assert bridge.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
 
 
-def test_status_and_diagnostics_go_on_while_stop_waits_for_the_arm():
+def test_status_and_diagnostics_go_on_while_stop_waits_for_the_arm(tmp_path):
     """
     While ~/stop waits for the arm, motion_status and /diagnostics go on.
 
@@ -421,7 +427,8 @@ def test_status_and_diagnostics_go_on_while_stop_waits_for_the_arm():
     (1 Hz) must keep coming and say that the link is lost, while the stop's callback is
     still waiting.
     """
-    b = Bridge(namespace='/paused_arm')
+    log = tmp_path / 'node.log'
+    b = Bridge(namespace='/paused_arm', node_log=log)
 
     def own_diagnostics() -> list[DiagnosticStatus]:  # the module's bridge publishes too
         return [a.status[0] for a in b.diagnostics
@@ -451,6 +458,11 @@ def test_status_and_diagnostics_go_on_while_stop_waits_for_the_arm():
         assert len(diagnostics) >= 2, 'no /diagnostics while stop waited'
         assert diagnostics[-1].level == DiagnosticStatus.ERROR, diagnostics[-1].message
         assert 'no measurement for' in diagnostics[-1].message
+        lines = log.read_text().splitlines()
+        lost = [line for line in lines if 'FRI link lost' in line]
+        assert len(lost) == 1 and '[ERROR]' in lost[0], lines
+        failed = [line for line in lines if 'goal joint_command failed' in line]
+        assert len(failed) == 1 and 'no measurement from the KRC' in failed[0], lines
     finally:
         os.kill(b.sim.pid, signal.SIGCONT)
         b.close()
@@ -650,7 +662,8 @@ def test_fallback_to_monitor_is_reported_and_recovered(tmp_path):
 
     This bridge runs in a namespace next to the module's one: two arms side by side.
     """
-    b = Bridge(('--monitor-at', '3.0'), namespace='/second_arm')
+    log = tmp_path / 'node.log'
+    b = Bridge(('--monitor-at', '3.0'), namespace='/second_arm', node_log=log)
     try:
         assert b.set_param('speed_override', 0.2) == (True, '')
         stamp = _publish_goal(b, _joint_goal(b, {0: 90.0}))
@@ -660,6 +673,15 @@ def test_fallback_to_monitor_is_reported_and_recovered(tmp_path):
         assert b.set_param('speed_override', 1.0) == (True, '')
         stamp = _publish_goal(b, _joint_goal(b, {0: -5.0}))
         assert b.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
+        b.spin_for(0.2)  # the log lines come from the 20 Hz status timer
+        lines = log.read_text().splitlines()
+        fallbacks = [line for line in lines if 'command mode ended: the KRC fell back' in line]
+        assert len(fallbacks) == 1 and '[ERROR]' in fallbacks[0], lines
+        assert 'forced monitor' in fallbacks[0], fallbacks
+        failed = [line for line in lines if 'goal joint_command failed' in line]
+        assert len(failed) == 1 and '[ERROR]' in failed[0], lines
+        again = [line for line in lines if 'command mode again' in line]
+        assert len(again) == 1 and '[WARN]' in again[0], lines
         names = {array.status[0].name for array in b.diagnostics}
         assert 'second_arm/lwr4_fri_bridge: FRI link' in names, names
     finally:

@@ -71,10 +71,8 @@ def motion_status(snap: Snapshot | None, active: GoalReport | None,
     :param now_ns: wall-clock time now, ns since the epoch (the clock of ``stamp_ns``)
     :param node: the node's name with its namespace, no leading slash
     """
-    if snap is None or _silent_s(snap, now_ns):
-        state, motion = LoopState.WAITING, MotionKind.IDLE
-    else:
-        state, motion = snap.state, snap.motion
+    state = seen_state(snap, now_ns)
+    motion = MotionKind.IDLE if state is LoopState.WAITING else snap.motion
     msg = DiagnosticStatus(name=f'{node}: motion', hardware_id=HARDWARE_ID)
     failed = last is not None and last.state.failed
     msg.level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
@@ -87,6 +85,13 @@ def motion_status(snap: Snapshot | None, active: GoalReport | None,
               'fault': snap.fault if snap else ''}
     msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
     return msg
+
+
+def seen_state(snap: Snapshot | None, now_ns: int) -> LoopState:
+    """Return the loop's state as the node sees it: WAITING before or while the KRC is silent."""
+    if snap is None or _silent_s(snap, now_ns):
+        return LoopState.WAITING
+    return snap.state
 
 
 def _silent_s(snap: Snapshot, now_ns: int) -> float:

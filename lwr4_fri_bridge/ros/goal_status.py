@@ -121,6 +121,7 @@ class GoalTracker:
         self._lock = threading.Lock()
         self._flying: list[tuple[Handle, str, int]] = []  # newest first
         self._last: GoalReport | None = None
+        self._failed: list[GoalReport] = []  # since the last take_failed, oldest first
 
     def track(self, handle: Handle, what: str, stamp_ns: int) -> None:
         """Follow the goal of ``handle``, carried by input ``what`` stamped ``stamp_ns``."""
@@ -145,6 +146,13 @@ class GoalTracker:
             active = GoalReport(what, GoalState.of(handle.status), handle.reason, stamp_ns)
             return active, self._last
 
+    def take_failed(self) -> list[GoalReport]:
+        """Return the goals that failed since the last call, oldest first (at most ``keep``)."""
+        with self._lock:
+            self._harvest()
+            failed, self._failed = self._failed, []
+            return failed
+
     def _harvest(self) -> None:
         """Move the goals that ended into ``_last``, oldest first so the newest wins."""
         flying = []
@@ -152,6 +160,8 @@ class GoalTracker:
             status = handle.status
             if status.done:
                 self._last = GoalReport(what, GoalState.of(status), handle.reason, stamp_ns)
+                if status is GoalStatus.FAILED:
+                    self._failed = (self._failed + [self._last])[-self._keep:]
             else:
                 flying.insert(0, (handle, what, stamp_ns))
         self._flying = flying

@@ -25,7 +25,8 @@ from lwr4_fri_bridge.loop.messages import Snapshot
 from lwr4_fri_bridge.ros.conversions import (fill_pose, fill_wrench, joint_vector_from_msg,
                                              matrix_from_pose, new_joint_state, ns_from_time,
                                              pose_stamped, time_from_ns)
-from lwr4_fri_bridge.ros.diagnostics import link_status, motion_status
+from lwr4_fri_bridge.ros.diagnostics import link_status, motion_status, seen_state
+from lwr4_fri_bridge.ros.events import EventLog, Level
 from lwr4_fri_bridge.ros.goal_status import GoalTracker
 from lwr4_fri_bridge.ros.parameters import apply_changes, declare_parameters, read_startup
 from nav_msgs.srv import GetPlan
@@ -66,6 +67,7 @@ class BridgeNode(Node):
         self._base_frame = start.tools.base_frame
         self._decimation = start.decimation
         self._goals = GoalTracker()
+        self._events = EventLog()
         if start.loop_in_process:
             self._client = LoopClient.in_process(start.loop)
         else:
@@ -193,11 +195,24 @@ class BridgeNode(Node):
         self._goals.refuse(what, reason, stamp_ns)
 
     def _publish_motion_status(self) -> None:
-        msg = motion_status(self._client.latest(), *self._goals.poll(), now_ns=time.time_ns(),
+        snap, now_ns = self._client.latest(), time.time_ns()
+        for level, line in self._events.observe(snap, seen_state(snap, now_ns),
+                                                self._goals.take_failed(), now_ns):
+            self._log_event(level, line)
+        msg = motion_status(snap, *self._goals.poll(), now_ns=now_ns,
                             node=self._diagnostic_name)
         if msg != self._last_status:
             self._last_status = msg
             self._status_pub.publish(msg)
+
+    def _log_event(self, level: Level, line: str) -> None:
+        # One call per severity: rclpy refuses a change of severity at one call site.
+        if level is Level.ERROR:
+            self.get_logger().error(line)
+        elif level is Level.WARN:
+            self.get_logger().warning(line)
+        else:
+            self.get_logger().info(line)
 
     def _publish_diagnostics(self) -> None:
         array = DiagnosticArray(status=[link_status(

@@ -24,7 +24,7 @@ from nav_msgs.srv import GetPlan
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 import rclpy
 from rclpy._rclpy_pybind11 import NodeNameNonExistentError
 from rclpy.executors import SingleThreadedExecutor
@@ -355,6 +355,29 @@ def test_parameters_change_at_run_time_and_read_back(bridge):
     assert values[1].string_value == '127.0.0.1' and values[9].double_value == 1.0
 
 
+def test_parameter_ranges_and_read_only_flags_are_described(bridge):
+    """describe_parameters (what ros2 param describe shows) gives ranges and read-only flags."""
+    names = ['speed_override', 'fri_port', 'joint_states_decimation', 'max_cartesian_speed',
+             'active_tool']
+    request = DescribeParameters.Request(names=names)
+    found = {d.name: d for d in bridge.call(DescribeParameters, 'describe_parameters',
+                                            request).descriptors}
+    speed = found['speed_override']
+    assert not speed.read_only and len(speed.floating_point_range) == 1
+    assert (speed.floating_point_range[0].from_value,
+            speed.floating_point_range[0].to_value) == (0.01, 1.0)
+    port = found['fri_port']
+    assert port.read_only and len(port.integer_range) == 1
+    assert (port.integer_range[0].from_value, port.integer_range[0].to_value) == (1, 65535)
+    assert found['joint_states_decimation'].integer_range[0].from_value == 1
+    assert found['max_cartesian_speed'].floating_point_range[0].to_value == 2.0
+    assert not found['active_tool'].read_only and not found['active_tool'].integer_range
+    ok, why = bridge.set_param('speed_override', 1.5)
+    assert not ok and 'out of range' in why, why
+    ok, why = bridge.set_param('link_timeout_s', 0.2)
+    assert not ok and 'read-only' in why, why
+
+
 def test_jogging_moves_and_stops_when_the_commands_stop(bridge):
     """jog/joint at 50 Hz moves A1; silence stops the arm (dead-man)."""
     before = bridge.joints()
@@ -576,7 +599,7 @@ def test_diagnostics_report_the_link(bridge):
 
 def test_a_bad_parameter_stops_the_node_at_start_naming_it():
     """joint_states_decimation 0 or an unknown active tool: exit 1, one line that says why."""
-    for param, reason in (('joint_states_decimation:=0', 'joint_states_decimation 0 must be'),
+    for param, reason in (('joint_states_decimation:=0', 'joint_states_decimation out of range'),
                           ('active_tool:=hammer', 'hammer')):
         result = subprocess.run(
             [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args', '-p', param,

@@ -84,7 +84,6 @@ def test_a_further_tool_is_declared_and_read(make_node):
 @pytest.mark.parametrize('overrides, match', [
     ({'joint_names': ['a', 'b', 'c', 'd', 'e', 'f']}, 'joint_names needs 7 distinct'),
     ({'joint_names': ['a', 'b', 'c', 'd', 'e', 'f', 'a']}, 'joint_names needs 7 distinct'),
-    ({'joint_states_decimation': 0}, 'joint_states_decimation 0 must be 1 or more'),
     ({'tool_names': ['flange', 'gripper']}, 'tools.gripper is not set'),
     ({'active_tool': 'hammer'}, 'hammer'),
 ])
@@ -92,6 +91,15 @@ def test_invalid_startup_values_raise_config_error_naming_them(make_node, overri
     """A bad read-only value stops the node at start with the parameter's name."""
     with pytest.raises(ConfigError, match=match):
         read_startup(make_node(**overrides))
+
+
+@pytest.mark.parametrize('name, value', [
+    ('joint_states_decimation', 0), ('fri_port', 70000), ('speed_override', 0.0),
+    ('link_timeout_s', 20.0), ('loop_nice', -21), ('loop_realtime_priority', 100)])
+def test_values_outside_the_declared_range_stop_the_node_naming_them(make_node, name, value):
+    """A start value outside the declared range is a ConfigError with name and range."""
+    with pytest.raises(ConfigError, match=f'Parameter {name} out of range.? Min: '):
+        make_node(**{name: value})
 
 
 def test_ros_interface_md_documents_the_table():
@@ -104,3 +112,8 @@ def test_ros_interface_md_documents_the_table():
     assert documented.pop('tools.<name>') == 'no' and tools == {'tools.tool1', 'tools.tool2'}
     assert documented == {spec.name: 'yes' if spec.run_time else 'no'
                           for spec in PARAMETERS if spec.name not in tools}
+    ranges = dict(re.findall(r'^\| `([^`]+)` \| [^|]+ \| [^|]+ \| (?:yes|no) \| ([^|]*) \|',
+                             table, re.MULTILINE))
+    assert {name: text.strip() for name, text in ranges.items() if text.strip()} == {
+        spec.name: f'{spec.limits[0]:g}..{spec.limits[1]:g}'
+        for spec in PARAMETERS if spec.limits is not None}

@@ -22,8 +22,9 @@ from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.motion import MotionLimits
 from lwr4_fri_bridge.robot_types import N_JOINTS
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterUninitializedException
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.exceptions import InvalidParameterValueException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -43,22 +44,36 @@ class ParameterSpec:
     :param default: default value (its type is the parameter's type)
     :param description: what it means, with units
     :param run_time: whether it may change while the node runs (else read-only)
+    :param limits: lowest and highest value of an integer or floating-point parameter,
+        both allowed (None: no range); declared, so ROS refuses values outside it and
+        ``ros2 param describe`` shows it
     """
 
     name: str
     default: object
     description: str
     run_time: bool = False
+    limits: tuple[float, float] | None = None
 
     def descriptor(self) -> ParameterDescriptor:
-        """Return the ROS descriptor: the description, read-only unless run-time."""
-        return ParameterDescriptor(description=self.description, read_only=not self.run_time)
+        """Return the ROS descriptor: description, read-only unless run-time, the range."""
+        descriptor = ParameterDescriptor(description=self.description,
+                                         read_only=not self.run_time)
+        if self.limits is not None:
+            low, high = self.limits
+            if isinstance(self.default, int):
+                descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
+                                                         step=1)]
+            else:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float(low), to_value=float(high), step=0.0)]
+        return descriptor
 
 
 def _table() -> tuple[ParameterSpec, ...]:
     d = MotionLimits.default()
     return (
-        ParameterSpec('fri_port', 49938, 'local UDP port of FRI'),
+        ParameterSpec('fri_port', 49938, 'local UDP port of FRI', limits=(1, 65535)),
         ParameterSpec('bind_address', '0.0.0.0', 'local address of the FRI socket'),
         ParameterSpec('krc_address', '', 'accept measurements only from this IP; empty: any'),
         ParameterSpec('joint_names', list(DEFAULT_JOINT_NAMES),
@@ -74,9 +89,9 @@ def _table() -> tuple[ParameterSpec, ...]:
                       'TCP of tool2 in the flange [x y z a b c], m/rad'),
         ParameterSpec('active_tool', FLANGE, 'the tool in use', run_time=True),
         ParameterSpec('joint_states_decimation', 1,
-                      'publish the per-cycle topics every N cycles (N >= 1)'),
+                      'publish the per-cycle topics every N cycles (N >= 1)', limits=(1, 1000)),
         ParameterSpec('speed_override', 1.0, 'speed override 0.01..1.0 for every motion',
-                      run_time=True),
+                      run_time=True, limits=(0.01, 1.0)),
         ParameterSpec('max_joint_velocity', list(d.velocity),
                       'joint speed limits, rad/s (<= datasheet)', run_time=True),
         ParameterSpec('max_joint_acceleration', list(d.acceleration),
@@ -84,18 +99,22 @@ def _table() -> tuple[ParameterSpec, ...]:
         ParameterSpec('max_joint_jerk', list(d.jerk), 'joint jerk limits, rad/s^3',
                       run_time=True),
         ParameterSpec('max_cartesian_speed', d.linear_velocity,
-                      'LIN and jog linear speed limit, m/s', run_time=True),
-        ParameterSpec('jog_timeout_s', 0.1, 'jog dead-man time, s'),
-        ParameterSpec('link_timeout_s', 0.1, 'no measurement for this long: link lost, s'),
-        ParameterSpec('command_mode_timeout_s', 5.0, 'a goal waits this long for command mode, s'),
+                      'LIN and jog linear speed limit, m/s', run_time=True,
+                      limits=(0.001, 2.0)),
+        ParameterSpec('jog_timeout_s', 0.1, 'jog dead-man time, s', limits=(0.01, 2.0)),
+        ParameterSpec('link_timeout_s', 0.1, 'no measurement for this long: link lost, s',
+                      limits=(0.001, 10.0)),
+        ParameterSpec('command_mode_timeout_s', 5.0, 'a goal waits this long for command mode, s',
+                      limits=(0.01, 600.0)),
         ParameterSpec('loop_in_process', True, 'run the 1 kHz loop in its own process'),
         ParameterSpec('loop_realtime_priority', LoopConfig.realtime_priority,
-                      'SCHED_FIFO priority of the loop process, 0 none'),
+                      'SCHED_FIFO priority of the loop process, 0 none', limits=(0, 99)),
         ParameterSpec('loop_nice', LoopConfig.nice,
-                      'nice value of the loop process when loop_realtime_priority is 0'),
+                      'nice value of the loop process when loop_realtime_priority is 0',
+                      limits=(-20, 19)),
         ParameterSpec('loop_cpu_wake_latency_us', LoopConfig.cpu_wake_latency_us,
                       'CPU wake-up limit the loop process holds, us '
-                      '(0: idle CPUs poll, -1: leave alone)'),
+                      '(0: idle CPUs poll, -1: leave alone)', limits=(-1, 100_000)),
     )
 
 
@@ -128,9 +147,18 @@ class StartupValues:
 
 
 def declare_parameters(node: Node) -> None:
-    """Declare every parameter of :data:`PARAMETERS` on ``node`` (overrides apply)."""
+    """
+    Declare every parameter of :data:`PARAMETERS` on ``node`` (overrides apply).
+
+    :raises ConfigError: an override is outside the parameter's declared range
+    """
     for spec in PARAMETERS:
-        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        try:
+            node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        except InvalidParameterValueException as err:
+            # rclpy's text is 'Invalid parameter value (v) for parameter. Reason: <why>: <name>'
+            why = str(err).split('Reason: ', 1)[-1].rsplit(f': {spec.name}', 1)[0]
+            raise ConfigError(why) from None
 
 
 def read_startup(node: Node) -> StartupValues:
@@ -144,9 +172,7 @@ def read_startup(node: Node) -> StartupValues:
     joint_names = tuple(p('joint_names').value)
     if len(joint_names) != N_JOINTS or len(set(joint_names)) != N_JOINTS:
         raise ConfigError(f'joint_names needs {N_JOINTS} distinct names, got {list(joint_names)}')
-    decimation = int(p('joint_states_decimation').value)
-    if decimation < 1:
-        raise ConfigError(f'joint_states_decimation {decimation} must be 1 or more')
+    decimation = int(p('joint_states_decimation').value)  # its declared range: >= 1
     tools = read_tools(node)
     loop = LoopConfig(
         bind_address=p('bind_address').value, port=int(p('fri_port').value),

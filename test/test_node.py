@@ -609,6 +609,47 @@ def test_a_bad_parameter_stops_the_node_at_start_naming_it():
         assert reason in result.stderr and 'Traceback' not in result.stderr, result.stderr
 
 
+def test_a_bad_parameter_file_stops_the_node_with_one_line(tmp_path):
+    """Not YAML, missing, or a value of the wrong type: exit 1 and one line, no traceback."""
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('lwr4_fri_bridge:\n  ros__parameters:\n    fri_port: [1, 2\n')
+    wrong = tmp_path / 'wrong.yaml'
+    wrong.write_text('lwr4_fri_bridge:\n  ros__parameters:\n    fri_port: "abc"\n')
+    for path, reason in ((broken, 'line 3'), (tmp_path / 'missing.yaml', 'No such file'),
+                         (wrong, "'fri_port' to 'abc'")):
+        result = subprocess.run(
+            [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args',
+             '--params-file', str(path), '-p', 'bind_address:=127.0.0.1'],
+            capture_output=True, text=True, timeout=60)
+        assert result.returncode == 1, result
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith('lwr4_bridge: '), result.stderr
+        assert reason in lines[0], lines
+
+
+def test_ctrl_c_ends_the_node_and_its_loop_process_without_a_traceback(tmp_path):
+    """SIGINT to the node's process group (a terminal's Ctrl-C) ends both quietly, exit 0."""
+    log = tmp_path / 'node.log'
+    with log.open('w') as stderr:
+        proc = subprocess.Popen(
+            [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args',
+             '-p', f'fri_port:={_free_port()}', '-p', 'bind_address:=127.0.0.1'],
+            stderr=stderr, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 30.0
+        while 'waiting for the KRC' not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert 'loop process' in log.read_text(), log.read_text()
+        os.killpg(proc.pid, signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    text = log.read_text()
+    assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text
+
+
 def _documented(section: str) -> dict[str, str]:
     """Return name -> type of the rows of one table of ros_interface.md, as written there."""
     text = INTERFACE_DOC.read_text()

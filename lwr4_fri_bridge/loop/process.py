@@ -8,7 +8,9 @@ sockets (their file descriptors are the arguments) and the pickled :class:`LoopC
 standard input. The first event it sends is ``('ready', address)`` or ``('error', text)``.
 Snapshots that do not fit the socket buffer are dropped (latest-value semantics); goal
 updates are kept and sent as soon as there is room. The process ends when the request
-socket closes (its parent is gone) or on a SHUTDOWN request.
+socket closes (its parent is gone) or on a SHUTDOWN request. It ignores SIGINT: a Ctrl-C
+in a terminal reaches the whole process group, and the parent, not the signal, ends the
+loop (after stopping the arm), so the child neither dies first nor prints a traceback.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from collections import deque
 from dataclasses import replace
 import os
 import pickle
+import signal
 import socket
 import sys
 import threading
@@ -98,6 +101,7 @@ def _flush(sock: socket.socket, backlog: deque[bytes]) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point: ``python -m lwr4_fri_bridge.loop.process REQ_FD EVENT_FD``, config on stdin."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent ends the loop (module doc)
     args = sys.argv[1:] if argv is None else argv
     requests = socket.socket(fileno=int(args[0]))
     events = socket.socket(fileno=int(args[1]))

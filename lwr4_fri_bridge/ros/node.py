@@ -14,6 +14,8 @@ parameter is documented in ``msg_docs/ros_interface.md``.
 
 from __future__ import annotations
 
+import re
+import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -43,6 +45,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
+import yaml
 
 #: Frame id of goals given in the world frame (the base sits at ``world_offset`` in it).
 WORLD_FRAME = 'world'
@@ -343,10 +346,15 @@ def main(args: list[str] | None = None) -> None:
     """
     Run the bridge node until Ctrl-C or shutdown.
 
-    A bad parameter value ends the process at start with exit code 1 and one line that
-    names it on stderr.
+    A bad parameter value or parameter file ends the process at start with exit code 1 and
+    one line on stderr that names it; Ctrl-C ends it without a traceback.
     """
-    rclpy.init(args=args)
+    for path in _params_files(sys.argv if args is None else args):
+        _check_params_file(path)
+    try:
+        rclpy.init(args=args)
+    except RCLError as err:  # e.g. a params file that does not exist or is not YAML
+        raise SystemExit(f'lwr4_bridge: cannot start: {_rcl_text(err)}') from None
     node = None
     try:
         node = BridgeNode()
@@ -360,9 +368,37 @@ def main(args: list[str] | None = None) -> None:
             raise
         raise SystemExit(f'lwr4_bridge: {err}') from None
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except KeyboardInterrupt:  # a second Ctrl-C while shutting down
+            pass
+
+
+def _params_files(argv: list[str]) -> list[str]:
+    """Return the paths given with ``--params-file`` in a command line."""
+    return [argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == '--params-file']
+
+
+def _check_params_file(path: str) -> None:
+    """
+    Exit with one line if ``path`` cannot be read as YAML.
+
+    rcl would refuse it too, but with a log line of its own before the error and C source
+    locations in it.
+    """
+    try:
+        with open(path, encoding='utf-8') as stream:
+            yaml.safe_load(stream)
+    except (OSError, yaml.YAMLError) as err:
+        text = ' '.join(str(err).split())
+        raise SystemExit(f'lwr4_bridge: parameter file {path}: {text}') from None
+
+
+def _rcl_text(err: RCLError) -> str:
+    """Return an rcl error without its C source locations (``, at /path/file.c:123``)."""
+    return re.sub(r', at [^,]+\.c:\d+', '', str(err)).removeprefix('failed to initialize rcl: ')
 
 
 if __name__ == '__main__':

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 from pathlib import Path
@@ -648,6 +649,35 @@ def test_ctrl_c_ends_the_node_and_its_loop_process_without_a_traceback(tmp_path)
             proc.wait()
     text = log.read_text()
     assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_shutting_down_in_command_mode_stops_and_hands_the_arm_back(tmp_path, sig):
+    """
+    SIGINT or SIGTERM mid-motion: the node stops the arm, asks for monitor mode, then exits.
+
+    The simulated KRC's summary shows the session ending with STOP_REQUESTED (a normal
+    friStop), not a fallback on missed answers.
+    """
+    summary_path = tmp_path / 'summary.json'
+    b = Bridge(('--summary', str(summary_path)), namespace='/stopping_arm')
+    try:
+        stamp = _publish_goal(b, _joint_goal(b, {0: 30.0}))
+        assert b.spin_until(lambda: b.status.get('active_goal_stamp_ns') == str(stamp)
+                            and b.status.get('state') == 'COMMAND', 20.0), b.status
+        b.spin_for(0.2)  # moving
+        b.node_proc.send_signal(sig)
+        assert b.node_proc.wait(timeout=20) == 0
+        b.sim.send_signal(signal.SIGINT)
+        assert b.sim.wait(timeout=20) == 0
+    finally:
+        b.close()
+    summary = json.loads(summary_path.read_text())
+    reasons = [t['reason'] for t in summary['transitions']]
+    assert 'STOP_REQUESTED' in reasons, summary['transitions']
+    assert not {'MISSED_ANSWERS', 'SPEED_LIMIT', 'KRC_FALLBACK'} & set(reasons), reasons
+    ended = reasons.index('STOP_REQUESTED')
+    assert summary['transitions'][ended - 1]['state'] == 'CMD', summary['transitions']
 
 
 def _documented(section: str) -> dict[str, str]:

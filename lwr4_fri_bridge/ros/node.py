@@ -23,7 +23,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.handles import MotionHandle
-from lwr4_fri_bridge.loop.messages import Snapshot
+from lwr4_fri_bridge.loop.messages import LoopState, Snapshot
 from lwr4_fri_bridge.ros.conversions import (fill_pose, fill_wrench, joint_vector_from_msg,
                                              matrix_from_pose, new_joint_state, ns_from_time,
                                              pose_stamped, time_from_ns)
@@ -53,6 +53,8 @@ WORLD_FRAME = 'world'
 STOP_WAIT_S = 5.0
 #: How long ``~/request_command_mode`` waits for the loop to take the request, s.
 COMMAND_MODE_WAIT_S = 2.0
+#: How long shutting down waits for the arm to stop and the KRC to take it back, s.
+RELEASE_WAIT_S = 2.0
 #: Executor threads: one for each callback group of the node (its default group serves the
 #: parameter services) and a second for the waiting services.
 EXECUTOR_THREADS = 6
@@ -333,9 +335,36 @@ class BridgeNode(Node):
         response.message = handle.reason or status.name.lower()
         return response
 
-    def destroy_node(self) -> None:
-        """Stop the control loop, then the node; never raises."""
+    def release_arm(self, timeout_s: float = RELEASE_WAIT_S) -> None:
+        """
+        Hand the arm back to the KRC before the node ends: a normal stop, not a fault.
+
+        In command mode (or on the way to it) the loop stops any motion jerk-limited and asks
+        the KRL program for monitor mode (``~/request_command_mode`` false); this waits up
+        to ``timeout_s`` for the KRC to be in monitor mode. Never raises.
+        """
+        busy = (LoopState.COMMAND, LoopState.REQUESTING)
+        snap = self._client.latest()
+        if snap is None or seen_state(snap, time.time_ns()) not in busy:
+            return
         try:
+            self._client.request_command_mode(False)
+        except BridgeError as err:
+            self.get_logger().warning(f'shutting down in command mode: {err}')
+            return
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            snap = self._client.latest()
+            if seen_state(snap, time.time_ns()) not in busy:
+                return
+            time.sleep(0.01)
+        self.get_logger().warning(f'shutting down: the KRC did not take the arm back within '
+                                  f'{timeout_s:g} s')
+
+    def destroy_node(self) -> None:
+        """Hand the arm back (:meth:`release_arm`), stop the loop, then the node; never raises."""
+        try:
+            self.release_arm()
             self._client.close()
         except Exception as err:  # noqa: B902 - shutdown must go on
             self.get_logger().warning(f'closing the control loop: {err}')

@@ -16,8 +16,10 @@ import pytest
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+import yaml
 
 INTERFACE_DOC = Path(__file__).resolve().parent.parent / 'msg_docs' / 'ros_interface.md'
+PARAMS_FILE = Path(__file__).resolve().parent.parent / 'config' / 'lwr4_fri_bridge.yaml'
 
 
 @pytest.fixture()
@@ -100,6 +102,36 @@ def test_values_outside_the_declared_range_stop_the_node_naming_them(make_node, 
     """A start value outside the declared range is a ConfigError with name and range."""
     with pytest.raises(ConfigError, match=f'Parameter {name} out of range.? Min: '):
         make_node(**{name: value})
+
+
+def _flatten(tree: dict, prefix: str = '') -> dict[str, object]:
+    flat = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def test_the_shipped_params_file_sets_every_parameter_to_its_default():
+    """config/lwr4_fri_bridge.yaml has every parameter the node declares, at its default."""
+    in_file = _flatten(yaml.safe_load(PARAMS_FILE.read_text())['/**']['ros__parameters'])
+    context = rclpy.Context()
+    rclpy.init(context=context, args=['--ros-args', '--params-file', str(PARAMS_FILE)])
+    node = Node('lwr4_fri_bridge', context=context)
+    try:
+        declare_parameters(node)  # rcl read the file: a wrong type would raise here
+        every_node = {'use_sim_time', 'start_type_description_service'}
+        declared = set(node.get_parameters_by_prefix('')) - every_node
+        assert set(in_file) == declared
+        for spec in PARAMETERS:
+            value = node.get_parameter(spec.name).value
+            assert in_file[spec.name] == spec.default, spec.name
+            assert (list(value) if isinstance(spec.default, list) else value) == spec.default
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 def test_ros_interface_md_documents_the_table():

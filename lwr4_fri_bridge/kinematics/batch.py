@@ -17,9 +17,9 @@ from typing import NamedTuple
 
 from lwr4_fri_bridge.errors import KinematicsError
 from lwr4_fri_bridge.kinematics.chain import D_SE
+from lwr4_fri_bridge.kinematics.checks import check_redundancy_args, check_weights
 from lwr4_fri_bridge.kinematics.solve import solve
-from lwr4_fri_bridge.kinematics.srs import (BLEND_FAR_M, BLEND_NEAR_M, check_redundancy_args,
-                                            check_weights, Family)
+from lwr4_fri_bridge.kinematics.srs import BLEND_FAR_M, BLEND_NEAR_M, Family
 from lwr4_fri_bridge.kinematics.vectorized import (branch_arrays, flip_shoulder, flip_wrist,
                                                    geometry_arrays, GeometryArrays, seed_arms,
                                                    wrap)

@@ -30,13 +30,14 @@ import math
 
 from lwr4_fri_bridge.errors import JointLimitError
 from lwr4_fri_bridge.kinematics.chain import joint_floats
+from lwr4_fri_bridge.kinematics.checks import (a3_limit_message, check_redundancy_args,
+                                               check_weights, describe_excess, limit_excess,
+                                               no_e1_message, within)
 from lwr4_fri_bridge.kinematics.elbow_intervals import (all_feasible_intervals, format_intervals,
                                                         nearest_in)
-from lwr4_fri_bridge.kinematics.srs import (a3_limit_message, branch_angles, check_redundancy_args,
-                                            check_weights, describe_excess, e1_elbow_angles,
-                                            FAMILIES, Family, Geometry, geometry, limit_excess,
-                                            no_e1_message, seed_elbow_angle, Solution,
-                                            solve_branch, target_rows, within, wrap_angle)
+from lwr4_fri_bridge.kinematics.srs import (branch_angles, e1_elbow_angles, FAMILIES, Family,
+                                            Geometry, geometry, seed_elbow_angle, Solution,
+                                            solve_branch, target_rows, wrap_angle)
 from lwr4_fri_bridge.robot_types import FloatArray, JointLimits, LWR4_LIMITS
 import numpy as np
 

@@ -14,7 +14,9 @@ from lwr4_fri_bridge.kinematics import (all_solutions, DEFAULT_WEIGHTS, DH_ALPHA
 from lwr4_fri_bridge.kinematics.frames import (compose_frames, frame_from_matrix, IDENTITY_FRAME,
                                                inverse_frame, matrix_from_frame, normalised_frame,
                                                relative_frame, rigid_frame)
-from lwr4_fri_bridge.kinematics.srs import BLEND_FAR_M, wrap_angle
+from lwr4_fri_bridge.kinematics.srs import wrap_angle
+from lwr4_fri_bridge.kinematics.vectorized import (branch_arrays, flip_shoulder, flip_wrist,
+                                                   geometry_of)
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 import numpy as np
 import pytest
@@ -250,24 +252,66 @@ def test_requested_family_and_elbow_angle_are_returned_exactly():
             np.testing.assert_allclose(got, q, atol=1e-9)
 
 
-def test_default_mode_keeps_the_seed_elbow_angle():
-    """Without elbow_angle or e1 the seed's psi is held when it is feasible."""
+def _weighted_distance(q, seed, weights=DEFAULT_WEIGHTS):
+    return float(np.sum(np.array(weights) * (np.asarray(q) - seed) ** 2))
+
+
+def test_default_mode_is_nearest_to_a_perturbed_seed():
+    """
+    2000 random reachable poses, each seeded 0.1 rad (+-, every joint) from a known solution.
+
+    Without elbow_angle or e1 the answer must be no farther from the seed (weighted
+    distance) than that known solution, for every pose, and within the limits.
+    """
+    rng = np.random.default_rng(1414)
+    truths = _random_q(rng, 2000)
+    nearer = same = 0
+    for q in truths:
+        seed = q + rng.choice([-0.1, 0.1], 7)
+        pose = forward_kinematics(q)
+        got = inverse_kinematics(pose, seed)
+        _assert_within_limits(got)
+        _assert_reproduces(got, pose)
+        known, found = _weighted_distance(q, seed), _weighted_distance(got, seed)
+        assert found <= known + 1e-9, (q, seed, got, found, known)
+        nearer += found < known - 1e-9
+        same += abs(found - known) <= 1e-9
+    assert nearer + same == 2000
+
+
+def _grid_nearest(pose, seed, limits=LWR4_LIMITS):
+    """Return the least weighted distance over a 20001-point psi grid and all families."""
+    g = geometry_of(geometry(target_rows(pose, None)))
+    grid = np.linspace(-math.pi, math.pi, 20001)[None]
+    lo, hi = np.array(limits.lower), np.array(limits.upper)
+    best = math.inf
+    for el in (1, -1):
+        base = branch_arrays(g, np.cos(grid), np.sin(grid), el, np.full(grid.shape, seed[0]),
+                             np.full(grid.shape, seed[4]))[0]
+        for q in (base, flip_wrist(base), flip_shoulder(base), flip_wrist(flip_shoulder(base))):
+            ok = np.all((q >= lo) & (q <= hi), axis=-1)
+            if ok.any():
+                cost = np.sum(np.array(DEFAULT_WEIGHTS) * (q[ok] - seed) ** 2, axis=-1)
+                best = min(best, float(cost.min()))
+    return best
+
+
+def test_default_mode_is_nearest_for_any_seed():
+    """With seeds anywhere in the range the answer beats a dense grid over psi and families."""
+    rng = np.random.default_rng(15)
+    for q in _random_q(rng, 120):
+        pose = forward_kinematics(q)
+        seed = _random_q(rng, 1)[0]
+        got = inverse_kinematics(pose, seed)
+        _assert_within_limits(got)
+        assert _weighted_distance(got, seed) <= _grid_nearest(pose, seed) + 1e-9
+
+
+def test_default_mode_keeps_a_solution_seed():
+    """A seed that solves the pose comes back unchanged (distance zero)."""
     rng = np.random.default_rng(12)
-    checked = 0
-    for q in _random_q(rng, 400):
-        target = forward_kinematics(q)
-        seed = q + rng.normal(0.0, 0.1, 7)
-        pose_rho = math.hypot(*(joint_frames(q)[5, :2, 3]))
-        seed_rho = math.hypot(*(joint_frames(seed)[5, :2, 3]))
-        if min(pose_rho, seed_rho) < BLEND_FAR_M:
-            continue
-        psi = elbow_angle(seed)
-        feasible = any(s.within_limits for s in all_solutions(target, elbow_angle=psi))
-        got = inverse_kinematics(target, seed)
-        if feasible:
-            assert abs(wrap_angle(elbow_angle(got) - psi)) < 1e-9
-            checked += 1
-    assert checked > 200
+    for q in _random_q(rng, 300):
+        np.testing.assert_allclose(inverse_kinematics(forward_kinematics(q), q), q, atol=1e-9)
 
 
 def test_result_is_the_weighted_nearest_branch():
@@ -415,30 +459,6 @@ def test_tracking_past_the_a1_axis_is_continuous():
         seed = inverse_kinematics(poses[0], np.array([0.3, 0.5, 0.0, -1.2, 0.0, 0.6, 0.0]))
         path = _track(poses, seed)
         assert np.abs(np.diff(path, axis=0)).max() < 0.05, miss
-
-
-def test_far_seed_falls_back_to_the_nearest_feasible_elbow_angle():
-    """If the seed's psi breaks a limit, the nearest psi where some family fits is used."""
-    rng = np.random.default_rng(20)
-    fallbacks = 0
-    for q in _random_q(rng, 300):
-        pose = forward_kinematics(q)
-        seed = _random_q(rng, 1)[0]
-        g = geometry(target_rows(pose, None))
-        if g.rho < BLEND_FAR_M or math.hypot(*joint_frames(seed)[5, :2, 3]) < BLEND_FAR_M:
-            continue
-        psi0 = elbow_angle(seed)
-        if any(s.within_limits for s in all_solutions(pose, elbow_angle=psi0)):
-            continue
-        fallbacks += 1
-        got = inverse_kinematics(pose, seed)
-        _assert_within_limits(got)
-        gap = abs(wrap_angle(elbow_angle(got) - psi0))
-        # No psi nearer than the one chosen has a branch within limits (grid check).
-        for step in np.linspace(-1.0, 1.0, 41)[1:-1] * (gap - 1e-6):
-            solutions = all_solutions(pose, elbow_angle=psi0 + step)
-            assert not any(s.within_limits for s in solutions)
-    assert fallbacks > 20
 
 
 def test_feasible_intervals_match_a_grid():

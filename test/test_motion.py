@@ -395,8 +395,8 @@ def test_joint_jog_override_and_reversal():
     ('tool', [0.0, 0.0, 0.1, 0.3, 0.0, 0.0]),
 ])
 def test_cartesian_jog_moves_the_tcp_and_stops_on_release(frame, twist):
-    """The TCP moves along the twist in its frame; silence stops it; within limits."""
-    motion = CartesianJog(LIMITS, DT, Q0, frame=frame)
+    """The TCP moves along the twist in its frame; silence stops it; the elbow held if asked."""
+    motion = CartesianJog(LIMITS, DT, Q0, frame=frame, elbow=elbow_angle(Q0))
     start = forward_kinematics(Q0)
 
     def hook(k, m):
@@ -494,7 +494,9 @@ def test_plan_linear_turns_the_elbow_when_holding_it_breaks_a_limit():
     p1 = matrix_from_kuka([550.0, 120.0, 650.0, 50.0, -10.0, 100.0])
     p2 = matrix_from_kuka([360.0, 630.0, 465.0, 175.0, 25.0, 150.0])
     sim_start = [math.radians(v) for v in (0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0)]
-    q1 = inverse_kinematics(p1, sim_start)
+    # The configuration with the start's elbow angle (the nearest one, the default IK's
+    # answer, holds its elbow to pose 2).
+    q1 = inverse_kinematics(p1, sim_start, elbow_angle=elbow_angle(sim_start))
     with pytest.raises(JointLimitError, match='elbow angle held'):
         LinearPath.plan(LIMITS, q1, p2)
     motion = plan_linear(LIMITS, DT, q1, p2)

@@ -8,9 +8,12 @@ The public facade: import every kinematics name from here.
 - the model, frames, forward kinematics and Jacobian: :mod:`lwr4_fri_bridge.kinematics.chain`;
 - the closed-form inverse kinematics, the elbow angle psi and the solution families:
   :mod:`lwr4_fri_bridge.kinematics.srs` (definitions, singularities),
-  :mod:`lwr4_fri_bridge.kinematics.solve` (choice of branch),
-  :mod:`lwr4_fri_bridge.kinematics.elbow_intervals` (feasible psi intervals) and
-  :mod:`lwr4_fri_bridge.kinematics.batch` (many poses at once);
+  :mod:`lwr4_fri_bridge.kinematics.solve` (the three redundancy modes),
+  :mod:`lwr4_fri_bridge.kinematics.nearest` (the default: nearest to the seed over psi and
+  families; metric and weights), :mod:`lwr4_fri_bridge.kinematics.elbow_forms` (the joints
+  as closed-form functions of psi), :mod:`lwr4_fri_bridge.kinematics.checks` (limit and
+  argument checks), :mod:`lwr4_fri_bridge.kinematics.elbow_intervals` (feasible psi
+  intervals) and :mod:`lwr4_fri_bridge.kinematics.batch` (many poses at once);
 - 12-float ``[R|p]`` frames (:data:`Frame12`), their converters to and from 4x4 matrices and
   their products: :mod:`lwr4_fri_bridge.kinematics.frames`;
 - pose conversions (KUKA X, Y, Z, A, B, C and quaternions): :mod:`lwr4_fri_bridge.kinematics.pose`;

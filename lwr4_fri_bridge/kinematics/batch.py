@@ -4,10 +4,11 @@
 Batch inverse kinematics: many poses at once, vectorised with numpy.
 
 Same rules and results as :func:`lwr4_fri_bridge.kinematics.solve.inverse_kinematics`, for planners
-that solve whole paths or grids. The closed-form branches of all poses are computed together;
-only poses whose seed elbow angle (no ``elbow_angle`` or ``e1`` given) has no branch within
-the limits go through the scalar solver one by one, for its fallback to the nearest feasible
-elbow angle. Failures do not raise: their rows are NaN and ``ok`` is False.
+that solve whole paths or grids. With ``elbow_angle`` or ``e1`` the closed-form branches of all
+poses are computed together. Without either (the nearest solution over every elbow angle and
+family, :mod:`lwr4_fri_bridge.kinematics.nearest`) each pose goes through the scalar search,
+which does not vectorise: the batch is then no faster per pose than single calls. Failures do
+not raise: their rows are NaN and ``ok`` is False.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class BatchSolution(NamedTuple):
 
 
 def _seed_psi(g: GeometryArrays, seeds: FloatArray) -> FloatArray:
-    """Return the default elbow angle of each pose (array version of seed_elbow_angle)."""
+    """Return the seed's blended elbow angle per pose (array version of seed_elbow_angle)."""
     psi_hold, rho_seed, elbow = seed_arms(seeds)
     rho = np.minimum(g.rho, rho_seed)
     p = elbow - g.a[:, None] * g.u
@@ -109,15 +110,14 @@ def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
     flange = poses_arr
     if tool is not None:
         flange = poses_arr @ np.linalg.inv(np.asarray(tool, dtype=np.float64))
+    if elbow_angle is None and e1 is None:
+        return _nearest_rows(flange, seeds, families, w, limits)
     g = geometry_arrays(flange)
     a1, a4 = seeds[:, 0], seeds[:, 4]
     if e1 is not None:
         psis, psi_ok = _e1_psis(g, e1, _seed_psi(g, seeds))
     else:
-        if elbow_angle is None:
-            psi = _seed_psi(g, seeds)
-        else:
-            psi = wrap(np.broadcast_to(np.asarray(elbow_angle, dtype=np.float64), (count,)))
+        psi = wrap(np.broadcast_to(np.asarray(elbow_angle, dtype=np.float64), (count,)))
         psis, psi_ok = psi[:, None], np.ones((count, 1), dtype=bool)
     candidates, valid = [], []
     lower, upper = np.array(limits.lower), np.array(limits.upper)
@@ -142,15 +142,22 @@ def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
     ok = good[np.arange(count), pick]
     q_out = cand[np.arange(count), pick].copy()
     q_out[~ok] = np.nan
-    if elbow_angle is None and e1 is None:
-        # The seed's psi breaks a limit: the scalar solver's fallback to the nearest feasible
-        # psi (with a fixed psi or E1 there is nothing more to find).
-        for i in np.flatnonzero(~ok & g.reachable):
-            try:
-                row_family = None if families is None else Family(*families[i].tolist())
-                q_out[i] = solve(flange[i], seeds[i], family=row_family, weights=w.tolist(),
-                                 limits=limits)[1]
-                ok[i] = True
-            except KinematicsError:
-                pass
+    return BatchSolution(q_out, ok)
+
+
+def _nearest_rows(flange: FloatArray, seeds: FloatArray, families: np.ndarray | None,
+                  w: FloatArray, limits: JointLimits) -> BatchSolution:
+    """Solve each row with the scalar nearest-solution search (it does not vectorise)."""
+    count = flange.shape[0]
+    q_out = np.full((count, N_JOINTS), np.nan)
+    ok = np.zeros(count, dtype=bool)
+    weights = w.tolist()
+    for i in range(count):
+        row_family = None if families is None else Family(*families[i].tolist())
+        try:
+            q_out[i] = solve(flange[i], seeds[i], family=row_family, weights=weights,
+                             limits=limits)[1]
+        except KinematicsError:
+            continue
+        ok[i] = True
     return BatchSolution(q_out, ok)

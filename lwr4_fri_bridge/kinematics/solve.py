@@ -6,18 +6,18 @@ Inverse kinematics of the LWR4+: pick the best closed-form branch for a pose and
 The branches and the elbow angle psi are defined in :mod:`lwr4_fri_bridge.kinematics.srs`. The
 redundancy is fixed in one of three ways:
 
+- neither ``elbow_angle`` nor ``e1`` (the default): the solution nearest to the seed over
+  every elbow angle and every family within the limits
+  (:mod:`lwr4_fri_bridge.kinematics.nearest`, which documents the metric and the weights);
 - ``elbow_angle=psi``: exactly that psi; if no family is within the limits there,
   :class:`JointLimitError` names the worst joint and lists the psi intervals that work;
 - ``e1=value``: E1 held at ``value`` (the thesis's 6-axis mode is ``e1=0.0``); the psi that
-  give it are solved in closed form (at most two, each with both elbow and wrist signs);
-- neither: the seed's own psi (see :func:`srs.seed_elbow_angle` for the blend near the A1
-  axis), so that a path keeps its elbow; if no family is within limits there, the feasible psi
-  nearest to it (closed-form intervals, :mod:`lwr4_fri_bridge.kinematics.elbow_intervals`), a
-  hair inside the feasible interval, with the seed-nearest family that is within limits there.
+  give it are solved in closed form (at most two, each with both elbow and wrist signs).
 
-Among the candidates within the joint limits the result is the one nearest to the seed in
-the weighted distance ``sum(w_i (q_i - seed_i)^2)`` (default weights ``DEFAULT_WEIGHTS``: moving
-A1 costs most). ``family=`` restricts the choice to one family.
+With ``elbow_angle`` or ``e1`` the result is, among the branches at those psi within the
+joint limits, the one nearest to the seed in the same weighted distance
+``sum(w_i (q_i - seed_i)^2)`` (default weights ``DEFAULT_WEIGHTS``: moving A1 costs most).
+``family=`` restricts every mode to one family.
 
 The single-call path runs on Python floats (no numpy until the result) because the control
 loop calls it every 1 ms.
@@ -33,8 +33,8 @@ from lwr4_fri_bridge.kinematics.chain import joint_floats
 from lwr4_fri_bridge.kinematics.checks import (a3_limit_message, check_redundancy_args,
                                                check_weights, describe_excess, limit_excess,
                                                no_e1_message, within)
-from lwr4_fri_bridge.kinematics.elbow_intervals import (all_feasible_intervals, format_intervals,
-                                                        nearest_in)
+from lwr4_fri_bridge.kinematics.elbow_intervals import all_feasible_intervals, format_intervals
+from lwr4_fri_bridge.kinematics.nearest import nearest_solution
 from lwr4_fri_bridge.kinematics.srs import (branch_angles, e1_elbow_angles, FAMILIES, Family,
                                             Geometry, geometry, seed_elbow_angle, Solution,
                                             solve_branch, target_rows, wrap_angle)
@@ -127,7 +127,7 @@ def _limit_error(g: Geometry, psis: Sequence[float], seed: tuple[float, ...],
             joint, excess = limit_excess(q, limits)
             if least is None or excess < least[0]:
                 least = (excess, joint, describe_excess(q, fam, limits))
-    table = all_feasible_intervals(g, limits, seed[0], seed[4])
+    table = all_feasible_intervals(g, limits)
     intervals = [iv for fam in fams for iv in table[fam]]
     excess, joint, text = least if least else (0.0, -1, 'no branch')
     msg = (f'no solution within the joint limits {what}: closest is {text}; elbow angles '
@@ -144,33 +144,6 @@ def _merge(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
         else:
             out.append((lo, hi))
     return out
-
-
-def _fallback(g: Geometry, psi: float, seed: tuple[float, ...], w: tuple[float, ...],
-              limits: JointLimits, family: Family | None) -> Best | None:
-    """
-    Return the best branch at the feasible psi nearest to ``psi``.
-
-    The nearest psi at which any allowed family is within the limits (moved a hair inside its
-    interval); among the families within the limits there, the one nearest to the seed.
-    """
-    table = all_feasible_intervals(g, limits, seed[0], seed[4])
-    nearest: list[tuple[float, float, Family, list[tuple[float, float]]]] = []
-    for fam in FAMILIES if family is None else (family,):
-        near = nearest_in(table[fam], psi)
-        if near is not None:
-            nearest.append((near[1], near[0], fam, table[fam]))
-    for _, psi_near, fam, intervals in sorted(nearest, key=lambda item: item[0]):
-        found = _best_at_psi(g, psi_near, seed, w, limits, family)
-        if found is not None:
-            return found
-        # The inward step was not enough (a limit met tangentially): use the middle.
-        for lo, hi in intervals:
-            if lo <= psi_near <= hi:
-                found = _best_at_psi(g, 0.5 * (lo + hi), seed, w, limits, fam)
-                if found is not None:
-                    return found
-    return None
 
 
 def solve(pose: Pose, q_seed: Sequence[float] | FloatArray, *,
@@ -214,15 +187,17 @@ def solve(pose: Pose, q_seed: Sequence[float] | FloatArray, *,
             raise _limit_error(g, psis, seed, limits, family,
                                f'with E1 = {math.degrees(e1):.1f} deg', e1)
         return best
-    psi = seed_elbow_angle(g, seed) if elbow_angle is None else wrap_angle(elbow_angle)
+    if elbow_angle is None:
+        best = nearest_solution(g, seed, w, limits, family)
+        if best is None:
+            raise _limit_error(g, [seed_elbow_angle(g, seed)], seed, limits, family,
+                               'at any elbow angle')
+        return best
+    psi = wrap_angle(elbow_angle)
     best = _best_at_psi(g, psi, seed, w, limits, family)
     if best is None:
-        if elbow_angle is not None:
-            raise _limit_error(g, [psi], seed, limits, family,
-                               f'at elbow angle {math.degrees(psi):.1f} deg')
-        best = _fallback(g, psi, seed, w, limits, family)
-        if best is None:
-            raise _limit_error(g, [psi], seed, limits, family, 'at any elbow angle')
+        raise _limit_error(g, [psi], seed, limits, family,
+                           f'at elbow angle {math.degrees(psi):.1f} deg')
     return best
 
 
@@ -235,8 +210,9 @@ def inverse_kinematics(pose: Pose, q_seed: Sequence[float] | FloatArray, *,
     Return the joint vector for ``pose`` nearest to ``q_seed`` within the joint limits.
 
     The redundancy is fixed by ``elbow_angle`` (psi, see :mod:`lwr4_fri_bridge.kinematics.srs`), by
-    ``e1`` (E1 held, the thesis's mode is ``e1=0.0``), or, when neither is given, by the seed's
-    own elbow angle (the nearest feasible one if that breaks a limit).
+    ``e1`` (E1 held, the thesis's mode is ``e1=0.0``), or, when neither is given, by nearness:
+    the solution nearest to ``q_seed`` over every elbow angle and family
+    (:mod:`lwr4_fri_bridge.kinematics.nearest`).
 
     :param pose: 4x4 pose of the tool (flange if ``tool`` is None) in the base frame, metres
     :param q_seed: seed joint vector, FRI order, rad (usually the current position)

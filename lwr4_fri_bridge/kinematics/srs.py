@@ -38,10 +38,11 @@ vertical plane is undefined and ``n`` uses the base x axis as the plane's direct
 - elbow stretched (A3 = 0): the elbow position no longer shows psi, but the arm's plane does,
   so psi (and the seed's psi) stays meaningful and the solution is continuous in psi;
 - W on or near the A1 axis: the reference plane turns quickly about the axis there, so holding
-  the seed's psi would swing A1. Without an explicit elbow angle, inverse kinematics therefore
-  blends from the seed's psi (farther than ``BLEND_FAR_M`` from the axis) to the psi that
-  keeps the elbow nearest to the seed's elbow (closer than ``BLEND_NEAR_M``), which keeps A1
-  at the seed's value in the limit.
+  the seed's psi would swing A1. :func:`seed_elbow_angle` therefore blends from the seed's psi
+  (farther than ``BLEND_FAR_M`` from the axis) to the psi that keeps the elbow nearest to the
+  seed's elbow (closer than ``BLEND_NEAR_M``), which keeps A1 at the seed's value in the limit.
+  It is the start of the nearest-solution search when the elbow circle is small, and the psi
+  of the ``e1`` mode when every psi gives that E1.
 
 The limit and argument checks of the solvers are in :mod:`lwr4_fri_bridge.kinematics.checks`.
 
@@ -67,7 +68,8 @@ AXIS_EPS = 1e-12
 BLEND_NEAR_M = 0.01
 #: Default inverse kinematics: beyond this distance of W from the A1 axis, keep psi.
 BLEND_FAR_M = 0.05
-#: Default weights of the joint distance to the seed: moving A1 costs most.
+#: Default weights of the joint distance to the seed (A1, A2, E1, A3, A4, A5, A6), see
+#: :mod:`lwr4_fri_bridge.kinematics.nearest`: moving the joints near the base costs most.
 DEFAULT_WEIGHTS = (3.0, 2.0, 1.5, 1.5, 1.0, 1.0, 1.0)
 #: Largest distance between shoulder and wrist centre, metres.
 REACH_M = D_SE + D_EW
@@ -367,7 +369,7 @@ def _seed_arm(q: tuple[float, ...]) -> tuple[float, float, tuple[float, float, f
 
 def seed_elbow_angle(g: Geometry, seed: tuple[float, ...]) -> float:
     """
-    Return the elbow angle the default inverse kinematics uses for a seed.
+    Return the seed's elbow angle, blended near the A1 axis (see the module docstring).
 
     Far from the A1 axis it is the seed's own psi; near it, a blend towards the psi that puts
     the elbow nearest to the seed's elbow (see the module docstring).

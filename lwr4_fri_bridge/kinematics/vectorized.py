@@ -4,7 +4,7 @@
 numpy versions of the closed-form S-R-S branches in :mod:`lwr4_fri_bridge.kinematics.srs`.
 
 The same formulas as the scalar functions there, on arrays: many poses at once (the batch
-inverse kinematics) or one pose at many elbow angles (the feasible elbow-angle intervals).
+inverse kinematics) or one pose at many elbow angles (reference grids in the tests).
 Arrays broadcast against each other; angles in radians, lengths in metres.
 """
 

@@ -4,10 +4,10 @@
 Motion generation for the 1 kHz control loop: every commanded stream stays within the limits.
 
 Import every motion name from here (the implementation lives in ``common``, ``base``,
-``planner``, ``joint``, ``stream``, ``linear_path``, ``linear``, ``jog``, ``transforms``,
-``trajectory``, ``guard`` and ``stream_check`` of this package; ``base`` holds the state every
-motion shares and the override policy). No ROS, no sockets:
-each motion is an object the control loop steps once per FRI cycle.
+``planner``, ``joint``, ``stream``, ``linear_path``, ``linear``, ``jog``, ``jog_speed``,
+``transforms``, ``trajectory``, ``guard`` and ``stream_check`` of this package; ``base`` holds
+the state every motion shares and the override policy). No ROS, no sockets: each motion is
+an object the control loop steps once per FRI cycle.
 
 **Limits.** :class:`MotionLimits` holds per-joint velocity, acceleration and jerk limits, the
 Cartesian (TCP) linear and angular speed/acceleration/jerk limits and the position margins.
@@ -68,7 +68,10 @@ cycle stops the motion and is kept in ``motion.error``.
   sets joint speeds and refreshes the dead-man; silence for ``timeout_s`` stops it.
 - :class:`CartesianJog` ``(limits, dt, start, *, frame='base'|'tool', tool=None,
   override=1.0, timeout_s=0.1, elbow=None)``: ``command(twist)`` with the same dead-man;
-  slows down near singularities and limits, halts (``blocked``) rather than break them.
+  each cycle the IK nearest the last command (the elbow moves; ``elbow=`` holds it); ramps
+  fitted to the joint limits, slows down near singularities, limits and the edge of the
+  workspace (``jog_speed``), halts (``blocked``, ``last_halt``) rather than break them.
+  A joint jog held at the end of its range says so in ``JointJog.blocked``.
 - Step jogs: :func:`joint_step` ``(limits, dt, start, increment, *, speed, override=1.0)``
   -> JointMotion; :func:`cartesian_step` ``(limits, dt, start, translation_m, rotation_rad,
   *, frame, tool, speed, angular_speed, override)`` -> LinearMotion (its path alone:

@@ -13,25 +13,23 @@ from dataclasses import replace
 import math
 
 from lwr4_fri_bridge.errors import KinematicsError, MotionError
-from lwr4_fri_bridge.kinematics import elbow_angle, forward_kinematics, inverse_kinematics
+from lwr4_fri_bridge.kinematics import forward_kinematics, inverse_kinematics
 from lwr4_fri_bridge.kinematics.frames import matrix_from_frame, normalised_frame
 from lwr4_fri_bridge.motion.base import MotionBase
 from lwr4_fri_bridge.motion.common import (check_override, joint_vector, MotionLimits,
-                                           MotionState, Setpoint, speed_for_distance,
-                                           stop_distance)
+                                           MotionState, Setpoint)
 from lwr4_fri_bridge.motion.guard import CommandGuard, GuardRule
+from lwr4_fri_bridge.motion.jog_speed import ramp_factors, SpeedGovernor
 from lwr4_fri_bridge.motion.joint import JointMotionBase
 from lwr4_fri_bridge.motion.planner import Planner, PlanStatus
 from lwr4_fri_bridge.motion.transforms import compose_rotvec, soft_joint_limits
-from lwr4_fri_bridge.robot_types import FloatArray, N_JOINTS
+from lwr4_fri_bridge.robot_types import FloatArray, JOINT_NAMES_FRI, N_JOINTS
 import numpy as np
 from ruckig import ControlInterface, Synchronization
 
 _POSITION = ControlInterface.Position
 _VELOCITY = ControlInterface.Velocity
 _NO_MOTION = [0.0] * 6
-#: A Cartesian jog slows down when a joint needs more than this share of its limits.
-_JOG_JOINT_SHARE = 0.5
 
 
 def _check_timeout(timeout_s: float, dt: float) -> float:
@@ -138,6 +136,32 @@ class JointJog(JointMotionBase):
         self._pending = status is not PlanStatus.OK
         return status
 
+    @property
+    def blocked(self) -> str:
+        """
+        Return why the jog does not move although commanded ('' while it may move).
+
+        Set while every joint commanded to move rests at the end of its range in the
+        commanded direction (the jog stopped there, limit minus margin).
+        """
+        p = self._planner
+        if not p.at_rest:
+            return ''
+        lower, upper = self.limits.lower, self.limits.upper
+        stuck = []
+        for i, c in enumerate(self._command):
+            if c > 0.0 and p.q[i] >= upper[i] - 1e-9:
+                stuck.append(f'{JOINT_NAMES_FRI[i]} at its upper end '
+                             f'{math.degrees(upper[i]):.1f} deg')
+            elif c < 0.0 and p.q[i] <= lower[i] + 1e-9:
+                stuck.append(f'{JOINT_NAMES_FRI[i]} at its lower end '
+                             f'{math.degrees(lower[i]):.1f} deg')
+            elif c != 0.0:
+                return ''
+        if not stuck:
+            return ''
+        return 'joint jog stopped: ' + ', '.join(stuck) + ' (joint range minus the margin)'
+
     def _update_state(self) -> None:
         p = self._planner
         if self._stopping and p.at_rest and p.elapsed_done:
@@ -156,17 +180,24 @@ class CartesianJog(MotionBase):
     limits). The twist is scaled to the linear and angular speed limits (times the override)
     and followed jerk-limited in Cartesian space by one Ruckig (velocity interface, phase
     synchronised so that the direction is kept). Each cycle the TCP pose is advanced by that
-    twist and solved by the inverse kinematics with the elbow angle held at the start's; the
-    joint vector goes out as it is.
+    twist and solved by the inverse kinematics nearest the last command over every elbow
+    angle (the weighted least joint motion, so the elbow moves where holding it would need
+    fast joints, e.g. near A5 = 0); with ``elbow`` given, that elbow angle is held instead.
+    The joint vector goes out as it is.
 
-    Joint limits: near a singularity or a joint limit the jog slows down: :attr:`speed_scale`
+    Joint limits, by construction (:mod:`lwr4_fri_bridge.motion.jog_speed`): every twist
+    ramp is fitted to the joints (its acceleration and jerk lowered until the joint
+    acceleration and jerk it causes stay within 90 % of the limits), and :attr:`speed_scale`
     drops whenever a joint needs more than 50 % of its speed (or more than it could still
-    stop from before the end of its range) and recovers afterwards. Behind that, every joint
-    command passes a :class:`~lwr4_fri_bridge.motion.guard.CommandGuard` on the motion's range: if
-    the inverse kinematics ever asks for more acceleration or jerk than the limits allow, the
-    jog brakes within the limits to a halt and :attr:`blocked` says why. If the pose leaves
-    the reach or the joint range, the jog halts at the last solvable pose (the twist is
-    ramped down from there). A new command moves on from wherever it halted.
+    stop from before the end of its range), of its acceleration or jerk while the twist
+    cruises, or when the pose the commanded twist reaches in two stopping times is out of
+    reach or range; it recovers afterwards. A jog that still needs more at 1 % speed for
+    0.5 s halts with the reason in :attr:`blocked`. Behind that, every joint command passes a
+    :class:`~lwr4_fri_bridge.motion.guard.CommandGuard` on the motion's range: if the inverse
+    kinematics ever asks for more than the limits allow, the jog brakes within the limits to
+    a halt and :attr:`blocked` says why. If the pose leaves the reach or the joint range, the
+    jog halts at the last solvable pose (the twist is ramped down from there). A new command
+    moves on from wherever it halted (:attr:`last_halt` keeps the reason).
 
     The setpoint's velocity and acceleration are finite-difference estimates, so a new
     motion must not blend from a moving Cartesian jog: :meth:`stop` it first.
@@ -178,7 +209,8 @@ class CartesianJog(MotionBase):
     :param tool: 4x4 transform flange -> TCP, or None for the flange
     :param override: speed override, 0.01 .. 1
     :param timeout_s: dead-man time, s
-    :param elbow: elbow angle psi to hold, rad (default: the start's)
+    :param elbow: elbow angle psi to hold, rad (default None: the elbow moves with the
+        nearest solution)
     :raises MotionError: if ``start`` moves
     """
 
@@ -212,7 +244,8 @@ class CartesianJog(MotionBase):
         self._pose = normalised_frame(forward_kinematics(q0, self._tool_list), 'start pose')
         if elbow is not None and not math.isfinite(elbow):
             raise ValueError(f'elbow angle must be finite, got {elbow!r}')
-        self.elbow = elbow_angle(q0) if elbow is None else float(elbow)
+        #: Elbow angle held, rad, or None: the elbow moves as the nearest solution goes.
+        self.elbow = None if elbow is None else float(elbow)
         self._ik_limits = soft_joint_limits(limits)
         # The guard behind the IK works on the motion's range (not the guard margin).
         self._guard = CommandGuard(replace(limits, guard_margin=limits.position_margin
@@ -229,12 +262,13 @@ class CartesianJog(MotionBase):
         self._twist = zeros6           # the command after clamping (before speed_scale)
         self._stopping = False
         self.speed_scale = 1.0
-        self._scale_wait = 0
         self._x_aj = self._override  # override of the ramp's acceleration and jerk limits
-        self._reach: tuple[float, ...] = ()
-        self._update_reach()
+        self._governor = SpeedGovernor(limits, self.dt)
+        self._governor.set_override(self._override)
         #: Why the jog halted ('' while it may move).
         self.blocked = ''
+        #: Why it halted last, kept when a new command moves it on ('' if it never did).
+        self.last_halt = ''
         self.state = MotionState.FINISHED
 
     # -- public state (setpoint, done, override: MotionBase) -----------------------------
@@ -293,7 +327,7 @@ class CartesianJog(MotionBase):
         if x > self._override:
             self._x_aj = x
         self._override = x
-        self._update_reach()
+        self._governor.set_override(x)
         if not self._stopping and not self.blocked:
             self._plan_cart()
 
@@ -329,9 +363,7 @@ class CartesianJog(MotionBase):
             if d != _NO_MOTION:
                 pose = compose_rotvec(self._pose, d[0:3], d[3:6], self._tool_frame)
                 try:
-                    q = inverse_kinematics(matrix_from_frame(pose), self._q, tool=self._tool_list,
-                                           elbow_angle=self.elbow,
-                                           limits=self._ik_limits).tolist()
+                    q = self._solve(pose)
                 except KinematicsError as err:
                     self._halt(f'jog halted: {err}')
                 else:
@@ -342,7 +374,10 @@ class CartesianJog(MotionBase):
                 self.state = MotionState.FINISHED
         out, result = guard.check(q)
         if not result.ok and result.rule is not GuardRule.HOLD:
-            self.blocked = f'jog halted: {result.message}'
+            self.blocked = (f'jog halted: the path ahead needs more of a joint than its limits '
+                            f'allow (a singularity, the edge of the workspace or a joint limit '
+                            f'near): {result.message}')
+            self.last_halt = self.blocked
             self._stopping = True
             self.state = MotionState.STOPPING
         if guard.holding and guard.at_rest:
@@ -391,57 +426,45 @@ class CartesianJog(MotionBase):
         change = [target[i] - now[i] for i in range(6)]
         lin = math.sqrt(sum(c * c for c in change[:3])) or 1.0
         ang = math.sqrt(sum(c * c for c in change[3:])) or 1.0
+        k_a, k_j = ramp_factors(lambda pose: self._solve(pose), self._pose, self._tool_frame,
+                                change, now, target, (la / lin, aa / ang, lj / lin, aj / ang),
+                                self.limits)
         acc, jerk = [], []
         for i in range(6):
             share = max(abs(change[i]) / (lin if i < 3 else ang), 1e-3)
-            acc.append((la if i < 3 else aa) * share)
-            jerk.append((lj if i < 3 else aj) * share)
+            acc.append((la if i < 3 else aa) * share * k_a)
+            jerk.append((lj if i < 3 else aj) * share * k_j)
         v_max = [max(abs(target[i]), abs(now[i]), 1e-9) * 1.001 for i in range(6)]
         status = self._cart.plan(ControlInterface.Velocity, Synchronization.Phase, v_max, acc,
                                  jerk, target_v=target)
         if status is not PlanStatus.OK:
             raise MotionError(f'Cartesian jog cannot be planned: {self._cart.error}')
 
-    def _update_reach(self) -> None:
-        # Beyond this distance from a limit a joint's stopping distance cannot matter.
-        x = self._override
-        self._reach = tuple(stop_distance(v * x, a * x * x, j * x * x * x) * 1.5 + 0.01
-                            for v, a, j in zip(self.limits.velocity, self.limits.acceleration,
-                                               self.limits.jerk))
+    def _solve(self, pose: tuple[float, ...]) -> list[float]:
+        """Return the joints for a TCP pose (12 floats), nearest the last command."""
+        return self._solve_from(pose, self._q)
+
+    def _solve_from(self, pose: tuple[float, ...], seed: Sequence[float]) -> list[float]:
+        """Return the joints for a TCP pose (12 floats), nearest ``seed``."""
+        return inverse_kinematics(matrix_from_frame(pose), seed, tool=self._tool_list,
+                                  elbow_angle=self.elbow, limits=self._ik_limits).tolist()
 
     def _adapt_speed(self, q: list[float]) -> None:
-        """Lower the speed scale near singularities and limits, raise it again after."""
-        if self._scale_wait > 0:
-            self._scale_wait -= 1
-            return
-        lim, x, dt = self.limits, self._override, self.dt
-        lower, upper, reach, q_last = lim.lower, lim.upper, self._reach, self._q
-        ratio = 0.0
-        for i in range(N_JOINTS):
-            v = (q[i] - q_last[i]) / dt
-            if v == 0.0:
-                continue
-            allowed = _JOG_JOINT_SHARE * lim.velocity[i] * x
-            room = (upper[i] - q[i]) if v > 0.0 else (q[i] - lower[i])
-            if room < reach[i]:
-                allowed = min(allowed, _JOG_JOINT_SHARE * speed_for_distance(
-                    room, lim.acceleration[i] * x * x, lim.jerk[i] * x * x * x))
-            r = abs(v) / allowed if allowed > 0.0 else math.inf
-            ratio = r if r > ratio else ratio
-        scale = self.speed_scale
-        if ratio > 1.0:
-            scale = max(0.01, scale / min(ratio, 100.0))
-        elif ratio < 0.6 and scale < 1.0:
-            scale = min(1.0, scale * 1.2)
-        if abs(scale - self.speed_scale) > 0.02 * self.speed_scale:
+        """Let the speed governor judge the new joints; re-plan or halt as it says."""
+        scale, reason = self._governor.judge(
+            q, self._q, self._v, self._a, self.speed_scale, self._cart.elapsed_done,
+            [0.0] * 6 if self._stopping else [c * self._override for c in self._twist],
+            lambda pose, seed: self._solve_from(pose, seed), self._pose, self._tool_frame)
+        if reason and not self._stopping:
+            self._halt(reason)
+        elif scale != self.speed_scale:
             self.speed_scale = scale
-            self._scale_wait = 10  # let the ramp act before judging again
             if not self._stopping and not self.blocked:
                 self._plan_cart()
 
     def _halt(self, reason: str) -> None:
         """Return the pose left the reach or the range: ramp the twist down from the last one."""
-        self.blocked = reason
+        self.blocked = self.last_halt = reason
         self.state = MotionState.STOPPING
         # The twist that led out is undone: it restarts at rest at the last solved pose,
         # and the joints, which just stop changing, are smoothed by the guard's braking.

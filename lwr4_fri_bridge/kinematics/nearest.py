@@ -46,8 +46,8 @@ import math
 
 from lwr4_fri_bridge.kinematics.chain import D_SE
 from lwr4_fri_bridge.kinematics.elbow_forms import C2, C6, elbow_forms, Forms, limit_cuts
-from lwr4_fri_bridge.kinematics.psi_distance import (descend, distance, family_joints,
-                                                     feasible, flip, lower_bound)
+from lwr4_fri_bridge.kinematics.psi_distance import (Bound, descend, distance,
+                                                     family_joints, feasible, flip)
 from lwr4_fri_bridge.kinematics.srs import (Family, Geometry, seed_elbow_angle, SINGULAR_EPS,
                                             solve_branch, wrap_angle)
 from lwr4_fri_bridge.robot_types import JointLimits
@@ -203,7 +203,7 @@ class _Search:
                 continue
             inward = min(INWARD_RAD, 0.25 * (b - a))
             a, b = a + inward, b - inward
-            if lower_bound(f, a, b, sh, wr, seed, w, base, False) >= self.best_cost:
+            if Bound(f, a, b, seed, w, base).cheap(sh, wr) >= self.best_cost:
                 continue
             cost, y, _ = descend(f, sh, wr, seed, w, base, mid, a, b)
             if cost < self.best_cost:
@@ -334,9 +334,9 @@ def nearest_solution(g: Geometry, seed: tuple[float, ...], w: tuple[float, ...],
             continue
         f = forms.get(el) or elbow_forms(g, el)
         search.cuts = None
-        alive = tuple(b for b in branches
-                      if lower_bound(f, centre - half, centre + half, b[0], b[1], seed, w,
-                                     base, False) < search.best_cost)
+        whole = Bound(f, centre - half, centre + half, seed, w, base)
+        alive = tuple(b for b in branches if (el,) + b == first
+                      or whole.cheap(b[0], b[1]) < search.best_cost)
         if not alive:
             continue
         points = swing_points(f)
@@ -352,13 +352,14 @@ def nearest_solution(g: Geometry, seed: tuple[float, ...], w: tuple[float, ...],
             if lo > hi:
                 continue
             start = min(hi, max(lo, start))
+            bound = None
             for sh, wr in fams:
                 if (el, sh, wr) == first and x_first is not None and (
                         lo <= x_first <= hi and start == centre):
                     continue  # the first search went from the centre to a minimum here
-                if (lower_bound(f, lo, hi, sh, wr, seed, w, base, False) >= search.best_cost
-                        or lower_bound(f, lo, hi, sh, wr, seed, w, base, True)
-                        >= search.best_cost):
+                bound = bound or Bound(f, lo, hi, seed, w, base)
+                if (bound.cheap(sh, wr) >= search.best_cost
+                        or bound.full(sh, wr) >= search.best_cost):
                     continue
                 search.search_piece(f, el, sh, wr, base, lo, hi, start, work)
     if search.best is None:

@@ -187,26 +187,45 @@ def feasible(t: tuple[float, ...], lo: tuple[float, ...], hi: tuple[float, ...])
             and lo[4] <= t[3] <= hi[4] and lo[5] <= t[4] <= hi[5] and lo[6] <= t[5] <= hi[6])
 
 
-def lower_bound(f: Forms, lo: float, hi: float, sh: int, wr: int, seed: tuple[float, ...],
-                w: tuple[float, ...], base: float, full: bool) -> float:
-    """Return a lower bound of family (sh, wr)'s distance on psi in [lo, hi]."""
-    total = base
-    for k, joint, sign in ((C2, 1, sh), (C6, 5, wr)):
-        low, high = sinusoid_range(f[k], f[k + 1], f[k + 2], lo, hi)
-        a = math.acos(min(1.0, max(-1.0, high)))
-        b = math.acos(min(1.0, max(-1.0, low)))
-        if sign < 0:
-            a, b = -b, -a
-        value = seed[joint]
-        gap = a - value if value < a else (value - b if value > b else 0.0)
-        total += w[joint] * gap * gap
-    if not full:
-        return total
-    for n, d, joint, sign in ((N1, D1, 0, sh), (N3, D3, 2, sh), (N5, D5, 4, wr),
-                              (N7, D7, 6, wr)):
-        low, high = tangent_range(f, n, d, lo, hi)
-        if sign < 0:
-            low, high = low + _PI, high + _PI
-        gap = angle_gap(seed[joint], low, high)
-        total += w[joint] * gap * gap
-    return total
+class Bound:
+    """
+    Lower bounds of the four shoulder and wrist branches' distance on psi in [lo, hi].
+
+    A branch's distance there is at least ``base`` plus each joint's own least weighted
+    distance to the seed over the interval, from the joint's closed-form range. The cheap
+    bound takes A2 and A5 only (one sinusoid each); the full one adds A1, E1, A4 and A6
+    (computed once, when first asked). Both serve all four branches of the elbow sign.
+    """
+
+    def __init__(self, f: Forms, lo: float, hi: float, seed: tuple[float, ...],
+                 w: tuple[float, ...], base: float) -> None:
+        """Take the A2 and A5 ranges over [lo, hi]."""
+        self._f, self._lo, self._hi, self._seed, self._w, self._base = f, lo, hi, seed, w, base
+        self._cos: dict[tuple[int, int], float] = {}
+        for k, joint in ((C2, 1), (C6, 5)):
+            low, high = sinusoid_range(f[k], f[k + 1], f[k + 2], lo, hi)
+            a = math.acos(min(1.0, max(-1.0, high)))
+            b = math.acos(min(1.0, max(-1.0, low)))
+            value, weight = seed[joint], w[joint]
+            for sign, (x, y) in ((1, (a, b)), (-1, (-b, -a))):
+                gap = x - value if value < x else (value - y if value > y else 0.0)
+                self._cos[(joint, sign)] = weight * gap * gap
+        self._tan: dict[tuple[int, int], float] | None = None
+
+    def cheap(self, sh: int, wr: int) -> float:
+        """Return the bound from A3 (``base``), A2 and A5 of branch (sh, wr)."""
+        return self._base + self._cos[(1, sh)] + self._cos[(5, wr)]
+
+    def full(self, sh: int, wr: int) -> float:
+        """Return the bound from every joint of branch (sh, wr)."""
+        if self._tan is None:
+            self._tan = {}
+            f, seed, w = self._f, self._seed, self._w
+            for n, d, joint in ((N1, D1, 0), (N3, D3, 2), (N5, D5, 4), (N7, D7, 6)):
+                low, high = tangent_range(f, n, d, self._lo, self._hi)
+                for sign, shift in ((1, 0.0), (-1, _PI)):
+                    gap = angle_gap(seed[joint], low + shift, high + shift)
+                    self._tan[(joint, sign)] = w[joint] * gap * gap
+        tan = self._tan
+        return (self.cheap(sh, wr) + tan[(0, sh)] + tan[(2, sh)] + tan[(4, wr)]
+                + tan[(6, wr)])

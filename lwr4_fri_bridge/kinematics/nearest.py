@@ -96,6 +96,7 @@ class _Search:
         self.best_cost = _INF
         self.best: tuple[float, Forms, int, int, int, float] | None = None
         self.cuts: list[float] | None = None  # limit cuts of the elbow sign searched
+        self._half = (math.nan, _PI)  # (best cost, half-width) last computed
         # The seed's upper-arm direction (S towards E), and psi with the elbow nearest it.
         s0, s1 = seed[0], seed[1]
         sin1 = math.sin(s1)
@@ -115,6 +116,11 @@ class _Search:
 
     def half_width(self) -> float:
         """Return the half-width about ``centre`` of the psi arc that can beat the best."""
+        if self._half[0] != self.best_cost:
+            self._half = (self.best_cost, self._half_width())
+        return self._half[1]
+
+    def _half_width(self) -> float:
         cost, w = self.best_cost, self.w
         if cost == _INF or w[0] <= 0.0 or w[1] <= 0.0:
             return _PI
@@ -358,8 +364,7 @@ def nearest_solution(g: Geometry, seed: tuple[float, ...], w: tuple[float, ...],
                         lo <= x_first <= hi and start == centre):
                     continue  # the first search went from the centre to a minimum here
                 bound = bound or Bound(f, lo, hi, seed, w, base)
-                if (bound.cheap(sh, wr) >= search.best_cost
-                        or bound.full(sh, wr) >= search.best_cost):
+                if bound.full(sh, wr, search.best_cost) >= search.best_cost:
                     continue
                 search.search_piece(f, el, sh, wr, base, lo, hi, start, work)
     if search.best is None:

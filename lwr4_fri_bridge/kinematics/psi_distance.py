@@ -194,7 +194,8 @@ class Bound:
     A branch's distance there is at least ``base`` plus each joint's own least weighted
     distance to the seed over the interval, from the joint's closed-form range. The cheap
     bound takes A2 and A5 only (one sinusoid each); the full one adds A1, E1, A4 and A6
-    (computed once, when first asked). Both serve all four branches of the elbow sign.
+    (each range computed once, when first needed). Both serve all four branches of the
+    elbow sign.
     """
 
     def __init__(self, f: Forms, lo: float, hi: float, seed: tuple[float, ...],
@@ -210,22 +211,31 @@ class Bound:
             for sign, (x, y) in ((1, (a, b)), (-1, (-b, -a))):
                 gap = x - value if value < x else (value - y if value > y else 0.0)
                 self._cos[(joint, sign)] = weight * gap * gap
-        self._tan: dict[tuple[int, int], float] | None = None
+        self._tan: dict[tuple[int, int], float] = {}
 
     def cheap(self, sh: int, wr: int) -> float:
         """Return the bound from A3 (``base``), A2 and A5 of branch (sh, wr)."""
         return self._base + self._cos[(1, sh)] + self._cos[(5, wr)]
 
-    def full(self, sh: int, wr: int) -> float:
-        """Return the bound from every joint of branch (sh, wr)."""
-        if self._tan is None:
-            self._tan = {}
-            f, seed, w = self._f, self._seed, self._w
-            for n, d, joint in ((N1, D1, 0), (N3, D3, 2), (N5, D5, 4), (N7, D7, 6)):
-                low, high = tangent_range(f, n, d, self._lo, self._hi)
-                for sign, shift in ((1, 0.0), (-1, _PI)):
-                    gap = angle_gap(seed[joint], low + shift, high + shift)
-                    self._tan[(joint, sign)] = w[joint] * gap * gap
+    def full(self, sh: int, wr: int, enough: float = math.inf) -> float:
+        """
+        Return the bound from every joint of branch (sh, wr).
+
+        The atan2 joints are added heaviest first (A1, E1, A4, A6), each range computed once
+        for all branches; the sum stops as soon as it reaches ``enough``.
+        """
+        total = self.cheap(sh, wr)
         tan = self._tan
-        return (self.cheap(sh, wr) + tan[(0, sh)] + tan[(2, sh)] + tan[(4, wr)]
-                + tan[(6, wr)])
+        f, seed, w = self._f, self._seed, self._w
+        for n, d, joint, sign in ((N1, D1, 0, sh), (N3, D3, 2, sh), (N5, D5, 4, wr),
+                                  (N7, D7, 6, wr)):
+            if total >= enough:
+                return total
+            key = (joint, sign)
+            if key not in tan:
+                low, high = tangent_range(f, n, d, self._lo, self._hi)
+                for flip_sign, shift in ((1, 0.0), (-1, _PI)):
+                    gap = angle_gap(seed[joint], low + shift, high + shift)
+                    tan[(joint, flip_sign)] = w[joint] * gap * gap
+            total += tan[key]
+        return total

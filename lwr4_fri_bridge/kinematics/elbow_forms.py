@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 
 from lwr4_fri_bridge.kinematics.chain import D_SE
-from lwr4_fri_bridge.kinematics.srs import Geometry
+from lwr4_fri_bridge.kinematics.srs import Geometry, wrap_angle
 from lwr4_fri_bridge.robot_types import JointLimits
 
 _PI = math.pi
@@ -103,7 +103,7 @@ def form_roots(fc: float, fs: float, fk: float) -> tuple[float, ...]:
     if x > 1.0 or x < -1.0:
         return ()
     centre, half = math.atan2(fs, fc), math.acos(x)
-    return (_wrap(centre - half), _wrap(centre + half))
+    return (wrap_angle(centre - half), wrap_angle(centre + half))
 
 
 def limit_cuts(f: Forms, limits: JointLimits) -> list[float]:
@@ -128,15 +128,6 @@ def limit_cuts(f: Forms, limits: JointLimits) -> list[float]:
             cuts.extend(form_roots(f[k], f[k + 1], f[k + 2] - level))
     cuts.sort()
     return cuts
-
-
-def _wrap(x: float) -> float:
-    if -_PI < x <= _PI:
-        return x
-    x = math.fmod(x + _PI, _TWO_PI)
-    if x <= 0.0:
-        x += _TWO_PI
-    return x - _PI
 
 
 def joint_values(f: Forms, c: float, s: float) -> tuple[float, float, float, float, float, float]:
@@ -213,7 +204,7 @@ def tangent_range(f: Forms, n: int, d: int, lo: float, hi: float) -> tuple[float
         x0, x1 = points[k - 1], points[k]
         c, s = math.cos(x1), math.sin(x1)
         angle = math.atan2(nc * c + ns * s + nk, dc * c + ds * s + dk)
-        step = _wrap(angle - prev)
+        step = wrap_angle(angle - prev)
         mid = 0.5 * (x0 + x1)
         slope = p0 + ps * math.sin(mid) + pc * math.cos(mid)
         if slope > 0.0 and step < 0.0:
@@ -231,4 +222,4 @@ def angle_gap(x: float, low: float, high: float) -> float:
     half = 0.5 * (high - low)
     if half >= _PI:
         return 0.0
-    return max(0.0, abs(_wrap(x - (low + half))) - half)
+    return max(0.0, abs(wrap_angle(x - (low + half))) - half)

@@ -31,99 +31,64 @@ def flip(x: float) -> float:
     return x - _PI if x > 0.0 else x + _PI
 
 
-def distance(f: Forms, x: float, sh: int, wr: int, seed: tuple[float, ...],
-             w: tuple[float, ...], base: float) -> tuple[float, float, float, Joints6]:
-    """Return the distance of family (sh, wr) at psi ``x``, its two derivatives, the joints."""
-    c, s = math.cos(x), math.sin(x)
-    s0, s1, s2, _, s4, s5, s6 = seed
-    # Shoulder: A1 = atan2(n, d), A2 = atan2(|(n, d)|, k), E1 = atan2(m, e).
-    n = f[0] * c + f[1] * s + f[2]
-    n1 = f[1] * c - f[0] * s
-    n2 = f[2] - n
-    d = f[3] * c + f[4] * s + f[5]
-    d1 = f[4] * c - f[3] * s
-    d2 = f[5] - d
+def _spherical(f: Forms, o: int, c: float, s: float, sign: int, seed: tuple[float, ...],
+               w: tuple[float, ...], j: int) -> tuple[float, float, float, float, float, float]:
+    """
+    Return one spherical joint's share: (distance, first and second derivative, its joints).
+
+    The shoulder (``o`` = 0: A1, A2, E1, seed joints ``j`` = 0, 1, 2) or the wrist (``o`` =
+    15: A4, A5, A6, ``j`` = 4, 5, 6): ``atan2(n, d)``, ``atan2(|(n, d)|, k)``,
+    ``atan2(m, e)`` of the forms at offset ``o``, flipped by ``sign`` -1.
+    """
+    n = f[o] * c + f[o + 1] * s + f[o + 2]
+    n1 = f[o + 1] * c - f[o] * s
+    d = f[o + 3] * c + f[o + 4] * s + f[o + 5]
+    d1 = f[o + 4] * c - f[o + 3] * s
     qq = n * n + d * d
     if qq < 1e-60:
         qq = 1e-60
     p = n1 * d - n * d1
     q1 = 2.0 * (n * n1 + d * d1)
     g1 = p / qq
-    h1 = ((n2 * d - n * d2) * qq - p * q1) / (qq * qq)
+    h1 = (((f[o + 2] - n) * d - n * (f[o + 5] - d)) * qq - p * q1) / (qq * qq)
     t1 = math.atan2(n, d)
     root = math.sqrt(qq)
-    k = f[6] * c + f[7] * s + f[8]
-    k1 = f[7] * c - f[6] * s
-    k2 = f[8] - k
+    k = f[o + 6] * c + f[o + 7] * s + f[o + 8]
+    k1 = f[o + 7] * c - f[o + 6] * s
     t2 = math.atan2(root, k)
     g2 = -k1 / root
-    h2 = -(k2 * root - k1 * q1 / (2.0 * root)) / qq
-    m = f[9] * c + f[10] * s + f[11]
-    m1 = f[10] * c - f[9] * s
-    m2 = f[11] - m
-    e = f[12] * c + f[13] * s + f[14]
-    e1 = f[13] * c - f[12] * s
-    e2 = f[14] - e
+    h2 = -((f[o + 8] - k) * root - k1 * q1 / (2.0 * root)) / qq
+    m = f[o + 9] * c + f[o + 10] * s + f[o + 11]
+    m1 = f[o + 10] * c - f[o + 9] * s
+    e = f[o + 12] * c + f[o + 13] * s + f[o + 14]
+    e1 = f[o + 13] * c - f[o + 12] * s
     qe = m * m + e * e
     if qe < 1e-60:
         qe = 1e-60
     pe = m1 * e - m * e1
     g3 = pe / qe
-    h3 = ((m2 * e - m * e2) * qe - pe * 2.0 * (m * m1 + e * e1)) / (qe * qe)
+    h3 = (((f[o + 11] - m) * e - m * (f[o + 14] - e)) * qe
+          - pe * 2.0 * (m * m1 + e * e1)) / (qe * qe)
     t3 = math.atan2(m, e)
-    if sh < 0:
+    if sign < 0:
         t1 = t1 - _PI if t1 > 0.0 else t1 + _PI
         t2, g2, h2 = -t2, -g2, -h2
         t3 = t3 - _PI if t3 > 0.0 else t3 + _PI
-    # Wrist: the same with A4, A5, A6.
-    n = f[15] * c + f[16] * s + f[17]
-    n1 = f[16] * c - f[15] * s
-    n2 = f[17] - n
-    d = f[18] * c + f[19] * s + f[20]
-    d1 = f[19] * c - f[18] * s
-    d2 = f[20] - d
-    qq = n * n + d * d
-    if qq < 1e-60:
-        qq = 1e-60
-    p = n1 * d - n * d1
-    q1 = 2.0 * (n * n1 + d * d1)
-    g5 = p / qq
-    h5 = ((n2 * d - n * d2) * qq - p * q1) / (qq * qq)
-    t5 = math.atan2(n, d)
-    root = math.sqrt(qq)
-    k = f[21] * c + f[22] * s + f[23]
-    k1 = f[22] * c - f[21] * s
-    k2 = f[23] - k
-    t6 = math.atan2(root, k)
-    g6 = -k1 / root
-    h6 = -(k2 * root - k1 * q1 / (2.0 * root)) / qq
-    m = f[24] * c + f[25] * s + f[26]
-    m1 = f[25] * c - f[24] * s
-    m2 = f[26] - m
-    e = f[27] * c + f[28] * s + f[29]
-    e1 = f[28] * c - f[27] * s
-    e2 = f[29] - e
-    qe = m * m + e * e
-    if qe < 1e-60:
-        qe = 1e-60
-    pe = m1 * e - m * e1
-    g7 = pe / qe
-    h7 = ((m2 * e - m * e2) * qe - pe * 2.0 * (m * m1 + e * e1)) / (qe * qe)
-    t7 = math.atan2(m, e)
-    if wr < 0:
-        t5 = t5 - _PI if t5 > 0.0 else t5 + _PI
-        t6, g6, h6 = -t6, -g6, -h6
-        t7 = t7 - _PI if t7 > 0.0 else t7 + _PI
-    w0, w1, w2, _, w4, w5, w6 = w
-    r1, r2, r3 = t1 - s0, t2 - s1, t3 - s2
-    r5, r6, r7 = t5 - s4, t6 - s5, t7 - s6
-    a1, a2, a3 = w0 * r1, w1 * r2, w2 * r3
-    a5, a6, a7 = w4 * r5, w5 * r6, w6 * r7
-    cost = base + a1 * r1 + a2 * r2 + a3 * r3 + a5 * r5 + a6 * r6 + a7 * r7
-    grad = 2.0 * (a1 * g1 + a2 * g2 + a3 * g3 + a5 * g5 + a6 * g6 + a7 * g7)
-    hess = 2.0 * (w0 * g1 * g1 + w1 * g2 * g2 + w2 * g3 * g3 + w4 * g5 * g5 + w5 * g6 * g6
-                  + w6 * g7 * g7 + a1 * h1 + a2 * h2 + a3 * h3 + a5 * h5 + a6 * h6 + a7 * h7)
-    return cost, grad, hess, (t1, t2, t3, t5, t6, t7)
+    wa, wb, wc = w[j], w[j + 1], w[j + 2]
+    r1, r2, r3 = t1 - seed[j], t2 - seed[j + 1], t3 - seed[j + 2]
+    a1, a2, a3 = wa * r1, wb * r2, wc * r3
+    return (a1 * r1 + a2 * r2 + a3 * r3, 2.0 * (a1 * g1 + a2 * g2 + a3 * g3),
+            2.0 * (wa * g1 * g1 + wb * g2 * g2 + wc * g3 * g3 + a1 * h1 + a2 * h2 + a3 * h3),
+            t1, t2, t3)
+
+
+def distance(f: Forms, x: float, sh: int, wr: int, seed: tuple[float, ...],
+             w: tuple[float, ...], base: float) -> tuple[float, float, float, Joints6]:
+    """Return the distance of family (sh, wr) at psi ``x``, its two derivatives, the joints."""
+    c, s = math.cos(x), math.sin(x)
+    c1, g1, h1, t1, t2, t3 = _spherical(f, 0, c, s, sh, seed, w, 0)
+    c2, g2, h2, t5, t6, t7 = _spherical(f, 15, c, s, wr, seed, w, 4)
+    return base + c1 + c2, g1 + g2, h1 + h2, (t1, t2, t3, t5, t6, t7)
 
 
 def descend(f: Forms, sh: int, wr: int, seed: tuple[float, ...], w: tuple[float, ...],

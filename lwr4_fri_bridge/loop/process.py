@@ -10,7 +10,9 @@ Snapshots that do not fit the socket buffer are dropped (latest-value semantics)
 updates are kept and sent as soon as there is room. The process ends when the request
 socket closes (its parent is gone) or on a SHUTDOWN request. It ignores SIGINT: a Ctrl-C
 in a terminal reaches the whole process group, and the parent, not the signal, ends the
-loop (after stopping the arm), so the child neither dies first nor prints a traceback.
+loop (after stopping the arm), so the child neither dies first nor prints a traceback. (The
+transport starts it in a process group of its own, so a terminal's Ctrl-C does not even
+reach it, also not while it is still importing.)
 """
 
 from __future__ import annotations
@@ -102,6 +104,9 @@ def _flush(sock: socket.socket, backlog: deque[bytes]) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Entry point: ``python -m lwr4_fri_bridge.loop.process REQ_FD EVENT_FD``, config on stdin."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent ends the loop (module doc)
+    # In a process group of its own (not the terminal's foreground one), writing to a
+    # terminal with ``stty tostop`` would stop the process: SIGTTOU is ignored.
+    signal.signal(signal.SIGTTOU, signal.SIG_IGN)
     args = sys.argv[1:] if argv is None else argv
     requests = socket.socket(fileno=int(args[0]))
     events = socket.socket(fileno=int(args[1]))

@@ -165,9 +165,14 @@ class ProcessTransport:
         evt_parent.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         fds = (req_child.fileno(), evt_child.fileno())
         # A fresh interpreter (not multiprocessing): nothing of this process is re-imported.
+        # A process group of its own: a terminal's Ctrl-C (SIGINT to the foreground group)
+        # reaches this process only, which closes the loop in order; the child ends when
+        # its request socket closes, also if this process is killed. Not a session of its
+        # own: with autogrouped scheduling a new session would be a CPU group of its own,
+        # where the loop's nice value no longer counts against anything else.
         self._process = subprocess.Popen(
             [sys.executable, '-m', PROCESS_MODULE, str(fds[0]), str(fds[1])],
-            stdin=subprocess.PIPE, pass_fds=fds)
+            stdin=subprocess.PIPE, pass_fds=fds, process_group=0)
         self._process.stdin.write(pickle.dumps(config, pickle.HIGHEST_PROTOCOL))
         self._process.stdin.close()
         req_child.close()

@@ -1,0 +1,147 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Faults of the link and of the loop process against the simulator (issue 12, no ROS).
+
+A silent KRC, a fallback under a jog, a killed loop process, a stalled KRC, a forged
+measurement, a KRC restarted on the same port and Ctrl-C: each ends with a clear reason and
+nothing moves by itself.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+from lwr4_fri_bridge.loop.client import LoopClient
+from lwr4_fri_bridge.loop.config import LoopConfig
+from lwr4_fri_bridge.loop.messages import LoopState, Snapshot
+import numpy as np
+import pytest
+from test_control_loop import CYCLE_MS
+
+REST = (0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0)
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+def _goal_from(snap: Snapshot, deltas_deg: dict[int, float]) -> tuple[float, ...]:
+    q = list(snap.q_krc_cmd)
+    for i, d in deltas_deg.items():
+        q[i] += math.radians(d)
+    return tuple(q)
+
+
+def _eventually(predicate, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f'{what} not within {timeout_s:g} s'
+        time.sleep(0.01)
+
+
+class FaultRig:
+    """A loop process and simulator processes that bind one fixed KRC port (restartable)."""
+
+    def __init__(self, tmp: Path, sim_args: tuple[str, ...] = (), *, start_sim: bool = True,
+                 **config: object) -> None:
+        """Start the loop on an ephemeral port and, unless told not to, a simulator."""
+        self.client = LoopClient.in_process(
+            LoopConfig(bind_address='127.0.0.1', port=0, **config))
+        self.krc_port = _free_port()
+        self.tmp = tmp
+        self.sims: list[subprocess.Popen] = []
+        if start_sim:
+            self.start_sim(*sim_args)
+
+    def start_sim(self, *args: str) -> subprocess.Popen:
+        """Start a simulator on the rig's KRC port; wait until the loop mirrors a new cycle."""
+        snap = self.client.latest()
+        seen = snap.cycle if snap else 0
+        sim = subprocess.Popen([
+            sys.executable, '-m', 'lwr4_fri_bridge.sim', '--remote',
+            f'127.0.0.1:{self.client.address[1]}', '--bind', f'127.0.0.1:{self.krc_port}',
+            '--cycle-ms', str(CYCLE_MS), '--record', str(self.tmp / f'record{len(self.sims)}.npz'),
+            *args])
+        self.sims.append(sim)
+        self.client.wait_for(lambda s: s.cycle > seen + 5 and s.state is LoopState.MONITOR, 15.0)
+        return sim
+
+    def kill_sim(self) -> None:
+        """SIGKILL the newest simulator: the KRC goes silent without a CLOSING measurement."""
+        sim = self.sims[-1]
+        sim.kill()
+        sim.wait()
+
+    def finish(self) -> dict:
+        """Stop the newest simulator (SIGINT) and return its recording."""
+        sim = self.sims[-1]
+        sim.send_signal(signal.SIGINT)
+        sim.wait(timeout=20)
+        with np.load(self.tmp / f'record{len(self.sims) - 1}.npz') as data:
+            return {k: data[k] for k in data.files}
+
+    def close(self) -> None:
+        """Kill whatever still runs."""
+        for sim in self.sims:
+            if sim.poll() is None:
+                sim.kill()
+                sim.wait()
+        self.client.close()
+
+
+@pytest.fixture
+def make_rig(tmp_path):
+    """Provide a factory of rigs that are closed after the test."""
+    rigs = []
+
+    def make(*sim_args: str, **kwargs: object) -> FaultRig:
+        rigs.append(FaultRig(tmp_path, sim_args, **kwargs))
+        return rigs[-1]
+
+    yield make
+    for rig in rigs:
+        rig.close()
+
+
+# -- 7c: Ctrl-C ---------------------------------------------------------------------------------
+_CTRL_C_SCRIPT = """
+import time
+from lwr4_fri_bridge.loop.client import LoopClient
+from lwr4_fri_bridge.loop.config import LoopConfig
+client = LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0))
+print(client.pid, flush=True)
+try:
+    time.sleep(30)
+except KeyboardInterrupt:
+    client.close()
+    print('closed', flush=True)
+"""
+
+
+def test_ctrl_c_ends_the_loop_process_without_a_traceback():
+    """SIGINT to the whole process group (Ctrl-C): the parent closes, the child says nothing."""
+    proc = subprocess.Popen([sys.executable, '-c', _CTRL_C_SCRIPT], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        child = int(proc.stdout.readline())
+        time.sleep(0.5)  # the child is in its loop now
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0 and 'closed' in out, err
+    assert 'Traceback' not in err and 'KeyboardInterrupt' not in err, err
+    with pytest.raises(ProcessLookupError):
+        os.kill(child, 0)

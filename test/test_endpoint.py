@@ -277,3 +277,41 @@ def test_an_armed_answer_goes_out_on_arrival_only_for_the_next_command_mode_meas
         endpoint.answer((0.0,) * 7)
         assert krc.answer().jnt_pos == (0.0,) * 7
     assert endpoint.stats.sent == 5
+
+
+def test_a_measurement_that_jumps_farther_than_the_arm_can_move_is_dropped():
+    """A jump of the measured or commanded joints is implausible; the real packet is taken."""
+    # A jump of 3 rad is plausible only after 0.77 s at the A1 speed limit.
+    endpoint = FriEndpoint('127.0.0.1', 0, peer_timeout_s=5.0)
+    krc = FakeKrc(endpoint)
+    fields = {'desired_msr_sample_time': 0.001}
+    try:
+        _exchange(endpoint, krc, 10)
+        jumped = (3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        krc.send(11, msr_jnt_pos=jumped, **fields)
+        krc.send(1000, cmd_jnt_pos_fri_offset=jumped, **fields)  # far ahead: no larger jump
+        krc.send(11, **fields)
+        msr = endpoint.recv(TIMEOUT_S)
+        assert msr.send_seq_count == 11 and endpoint.last_event is SeqEvent.IN_ORDER
+        assert endpoint.stats.implausible == 2 and endpoint.stats.lost == 0
+        step = (0.003, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # 1.5 cycles at the A1 speed limit
+        krc.send(12, msr_jnt_pos=step, cmd_jnt_pos=step, **fields)
+        assert endpoint.recv(TIMEOUT_S).send_seq_count == 12
+    finally:
+        endpoint.close()
+        krc.close()
+
+
+def test_a_krc_restarted_on_the_same_port_is_followed_after_a_silence():
+    """After peer_timeout_s of silence a counter behind the last one is a restart, not stale."""
+    ep = FriEndpoint('127.0.0.1', 0, peer_timeout_s=0.05)
+    krc = FakeKrc(ep)
+    try:
+        _exchange(ep, krc, 500)
+        time.sleep(0.1)
+        cmd = _exchange(ep, krc, 1, (0.5,) * 7)
+        assert cmd.refl_seq_count == 1 and ep.last_event is SeqEvent.RESYNC
+        assert ep.stats.stale == 0
+    finally:
+        ep.close()
+        krc.close()

@@ -19,12 +19,16 @@ import subprocess
 import sys
 import time
 
+from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.messages import LoopState, Snapshot
+from lwr4_fri_bridge.robot_types import FriQuality, FriState
+from lwr4_fri_bridge.sim.config import SimulatorConfig
+from lwr4_fri_bridge.sim.simulator import RobotSimulator
 import numpy as np
 import pytest
-from test_control_loop import CYCLE_MS
+from test_control_loop import CYCLE_MS, DT
 
 REST = (0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0)
 
@@ -111,6 +115,46 @@ def make_rig(tmp_path):
     yield make
     for rig in rigs:
         rig.close()
+
+
+# -- 6: a forged measurement --------------------------------------------------------------------
+def test_a_forged_measurement_is_rejected_and_never_commanded(tmp_path):
+    """Measurements from the KRC's own port with the next counter, 1.8 rad off, are dropped."""
+    client = LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0))
+    sim = RobotSimulator(SimulatorConfig(remote=('127.0.0.1', client.address[1]),
+                                         cycle_ms=CYCLE_MS, record=True))
+    sim.start()
+    try:
+        client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)
+        client.request_command_mode(True).wait(2.0)
+        snap = client.wait_for(lambda s: s.state is LoopState.COMMAND, 10.0)
+        q0 = snap.q_cmd
+        off = tuple(v + (1.8 if i == 0 else 0.0) for i, v in enumerate(q0))
+        forged = protocol.MeasurementPacket(
+            state=int(FriState.MON), quality=int(FriQuality.PERFECT),
+            desired_msr_sample_time=DT, desired_cmd_sample_time=DT,
+            power=protocol.POWER_ALL_ON, msr_jnt_pos=off, cmd_jnt_pos=off)
+        # The spoofer sends from the KRC's address and port: the simulator's own socket.
+        spoof = sim._sock
+        for _ in range(25):
+            seq = sim.snapshot().cycles + 1
+            for s in (seq, seq + 1):
+                data = protocol.encode_measurement(forged._replace(send_seq_count=s & 0xFFFF))
+                spoof.sendto(data, client.address)
+            time.sleep(0.012)
+        time.sleep(0.1)
+        snap = client.latest()
+        krc = sim.snapshot()
+    finally:
+        sim.stop()
+        client.close()
+    assert snap.state is LoopState.COMMAND and snap.fault == '', snap.fault
+    # Each forged datagram is dropped: implausible, or as a duplicate or stale counter if
+    # the real measurement with that counter was first.
+    assert snap.rejected > 0 and snap.rejected + snap.duplicates + snap.stale == 50
+    assert krc.state is FriState.CMD and krc.sessions == 1
+    sent = sim.recording()['cmd_jnt_pos'].astype(np.float64)
+    assert np.abs(sent - np.float32(q0)).max() < 1e-6, 'a forged position was commanded'
 
 
 # -- 7c: Ctrl-C ---------------------------------------------------------------------------------

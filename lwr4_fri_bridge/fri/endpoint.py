@@ -15,8 +15,16 @@ datagrams from a source other than the configured KRC address, and duplicated or
 the KRC's counter are counted as lost measurements (a reordered one is counted when it is
 skipped and again as stale when it arrives late). Once a KRC is talking, datagrams from any
 other source address or port are foreign too, until that KRC has been silent for
-``peer_timeout_s`` (a restarted KRC may come back from a new port). Socket failures raise
-:class:`~lwr4_fri_bridge.errors.EndpointError`.
+``peer_timeout_s`` (a restarted KRC may come back from a new port). After such a silence a
+counter that is not ahead of the last one is a restarted KRC on the same port, followed at
+once. Socket failures raise :class:`~lwr4_fri_bridge.errors.EndpointError`.
+
+FRI 1.0 has no authentication: anyone who knows the KRC's address, port and counter can
+send a measurement in its name. A measurement whose joint positions (measured, or the KRC's
+command) lie farther from the previous one's than the arm can move in the time between them
+(:func:`plausible`) is dropped and counted as implausible, before its counter is taken: the
+real measurement with that counter is still accepted. The first measurement of a KRC, and
+the first after a silence of ``peer_timeout_s``, has nothing to be compared with.
 
 The answer path writes only the header, the joint command and the KRL user data into one
 preallocated buffer, so a cycle allocates almost nothing; where those fields sit and how
@@ -34,7 +42,7 @@ import time
 from lwr4_fri_bridge.errors import EndpointError, ProtocolError
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, RejectReason, seq_next, seq_step
-from lwr4_fri_bridge.robot_types import FriState
+from lwr4_fri_bridge.robot_types import FriState, LWR4_LIMITS
 
 DEFAULT_PORT = 49938
 _RX_BUFFER_SIZE = 4096
@@ -50,6 +58,12 @@ _STATE_OFFSET = protocol.MSR_STATE.offset
 _unpack_state = protocol.MSR_STATE.codec.unpack_from
 _POWER_OFFSET = protocol.MSR_POWER.offset
 _unpack_power = protocol.MSR_POWER.codec.unpack_from
+#: A measurement may lie this many times farther from the previous one than the joint speed
+#: limits allow in the time between them (arrival jitter, the KRC's own extrapolation).
+PLAUSIBLE_SPEED_MARGIN = 2.0
+#: ... plus this much on every joint, rad (float32 rounding, sensor noise).
+PLAUSIBLE_TOLERANCE_RAD = 1e-3
+_V_MAX = LWR4_LIMITS.velocity
 
 
 class SeqEvent(enum.Enum):
@@ -69,8 +83,11 @@ class SequenceTracker:
 
     A forward step of 1..32767 (modulo 65536) is new data, ``step - 1`` of it lost; a
     step of 0 is a duplicate; anything else is an older packet arriving late. After
-    ``resync_after`` stale packets in a row the tracker assumes the KRC restarted its
-    counter and follows the new one.
+    ``resync_after`` stale packets in a row, or at once after a silence, the tracker
+    assumes the KRC restarted its counter and follows the new one.
+
+    :meth:`classify` is :meth:`peek` followed by :meth:`commit`; the endpoint peeks, checks
+    the measurement and commits only what it accepts.
     """
 
     def __init__(self, resync_after: int = _RESYNC_AFTER_STALE) -> None:
@@ -84,30 +101,37 @@ class SequenceTracker:
         self._last = None
         self._stale_run = 0
 
-    def classify(self, seq: int) -> tuple[SeqEvent, int]:
+    def classify(self, seq: int, *, after_silence: bool = False) -> tuple[SeqEvent, int]:
         """
         Classify one counter value and advance on new data.
 
         :param seq: the measurement's ``sendSeqCount``
+        :param after_silence: the KRC was silent before this one (a restart is likely)
         :return: the event and the number of measurements lost before this one
         """
+        event, lost = self.peek(seq, after_silence=after_silence)
+        self.commit(seq, event)
+        return event, lost
+
+    def peek(self, seq: int, *, after_silence: bool = False) -> tuple[SeqEvent, int]:
+        """Return what :meth:`classify` would, without changing the tracker."""
         last = self._last
         if last is None:
-            self._last = seq
             return SeqEvent.FIRST, 0
         step = seq_step(seq, last)
-        if step == 0:
-            return SeqEvent.DUPLICATE, 0
-        if step < _HALF_RANGE:
-            self._last = seq
-            self._stale_run = 0
+        if 0 < step < _HALF_RANGE:
             return (SeqEvent.IN_ORDER, 0) if step == 1 else (SeqEvent.GAP, step - 1)
-        self._stale_run += 1
-        if self._stale_run >= self._resync_after:
+        if after_silence or (step and self._stale_run + 1 >= self._resync_after):
+            return SeqEvent.RESYNC, 0
+        return (SeqEvent.DUPLICATE if step == 0 else SeqEvent.STALE), 0
+
+    def commit(self, seq: int, event: SeqEvent) -> None:
+        """Take ``seq``, classified as ``event`` by :meth:`peek`, as received."""
+        if event is SeqEvent.STALE:
+            self._stale_run += 1
+        elif event is not SeqEvent.DUPLICATE:
             self._last = seq
             self._stale_run = 0
-            return SeqEvent.RESYNC, 0
-        return SeqEvent.STALE, 0
 
 
 @dataclass
@@ -123,6 +147,7 @@ class EndpointStats:
     duplicates: int = 0
     stale: int = 0
     resyncs: int = 0
+    implausible: int = 0
     sent: int = 0
 
     @property
@@ -331,15 +356,24 @@ class FriEndpoint:
         except ProtocolError as err:
             stats.rejected[err.reason] += 1
             return None
+        tracker = self._tracker
         if new_peer:
-            self._tracker.reset()
-        event, lost = self._tracker.classify(msr.send_seq_count)
+            tracker.reset()
+        seq = msr.send_seq_count
+        silent = now_ns - self.last_receive_ns >= self._peer_timeout_ns
+        event, lost = tracker.peek(seq, after_silence=silent)
         if event is SeqEvent.DUPLICATE:
             stats.duplicates += 1
             return None
         if event is SeqEvent.STALE:
+            tracker.commit(seq, event)
             stats.stale += 1
             return None
+        if not (new_peer or silent or plausible(msr, self._last_msr, lost,
+                                                now_ns - self.last_receive_ns)):
+            stats.implausible += 1
+            return None
+        tracker.commit(seq, event)
         if event is SeqEvent.RESYNC:
             stats.resyncs += 1
         stats.lost += lost
@@ -407,6 +441,39 @@ class FriEndpoint:
     def __exit__(self, *exc: object) -> None:
         """Close the socket."""
         self.close()
+
+
+def plausible(msr: MeasurementPacket, previous: MeasurementPacket, lost: int,
+              elapsed_ns: int) -> bool:
+    """
+    Return True if the arm can have moved from ``previous`` to ``msr``.
+
+    Every joint's measured position, and the KRC's command (``cmdJntPos +
+    cmdJntPosFriOffset``), may have moved by at most its speed limit times the time between
+    the two, times :data:`PLAUSIBLE_SPEED_MARGIN`, plus :data:`PLAUSIBLE_TOLERANCE_RAD`. That
+    time is ``1 + lost`` cycles of ``previous`` (its measurement sample time), but no more
+    than the cycles that passed between their arrivals plus two: a counter far ahead does
+    not buy a forged measurement a larger jump.
+
+    :param msr: the new measurement
+    :param previous: the last accepted measurement of the same KRC
+    :param lost: measurements missing between the two (from their counters)
+    :param elapsed_ns: time between their arrivals, ns
+    """
+    dt = previous.desired_msr_sample_time
+    if not 0.001 <= dt <= 0.1:
+        dt = 0.1 if dt > 0.1 else 0.001
+    cycles = min(1.0 + lost, elapsed_ns * 1e-9 / dt + 2.0)
+    scale = cycles * dt * PLAUSIBLE_SPEED_MARGIN
+    q, cmd, offset = msr.msr_jnt_pos, msr.cmd_jnt_pos, msr.cmd_jnt_pos_fri_offset
+    q0, cmd0 = previous.msr_jnt_pos, previous.cmd_jnt_pos
+    offset0 = previous.cmd_jnt_pos_fri_offset
+    for i in range(protocol.N_JNT):
+        reach = _V_MAX[i] * scale + PLAUSIBLE_TOLERANCE_RAD
+        if not (abs(q[i] - q0[i]) <= reach
+                and abs(cmd[i] + offset[i] - cmd0[i] - offset0[i]) <= reach):
+            return False
+    return True
 
 
 def _check_len(name: str, values: tuple, n: int) -> None:

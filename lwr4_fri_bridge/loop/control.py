@@ -457,7 +457,7 @@ class ControlLoop:
             lost=stats.lost,
             duplicates=stats.duplicates,
             stale=stats.stale,
-            rejected=stats.rejected_total,
+            rejected=stats.rejected_total + stats.implausible,
             foreign=stats.foreign,
             timeouts=self._timeouts,
             guard_trips=executor.guard_trips,

@@ -111,6 +111,9 @@ class Snapshot(NamedTuple):
     to it and ``q_krc_cmd`` the KRC's own ``cmdJntPos + cmdJntPosFriOffset``. ``fri_state``
     and ``quality`` are enum members (a plain number only if the KRC sent a value FRI 1.0
     does not define; :func:`~lwr4_fri_bridge.robot_types.enum_name` names either).
+    ``rejected`` counts the datagrams that were not valid measurements and the measurements
+    whose joints jumped farther than the arm can move (possibly forged, see
+    :mod:`~lwr4_fri_bridge.fri.endpoint`).
     """
 
     cycle: int

@@ -22,13 +22,13 @@ import time
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
-from lwr4_fri_bridge.loop.messages import LoopState, Snapshot
+from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Snapshot
 from lwr4_fri_bridge.robot_types import FriQuality, FriState
 from lwr4_fri_bridge.sim.config import SimulatorConfig
 from lwr4_fri_bridge.sim.simulator import RobotSimulator
 import numpy as np
 import pytest
-from test_control_loop import CYCLE_MS, DT
+from test_control_loop import CYCLE_MS, DT, STATE_CMD
 
 REST = (0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0)
 
@@ -117,6 +117,28 @@ def make_rig(tmp_path):
         rig.close()
 
 
+# -- 1: a goal while the KRC is silent ----------------------------------------------------------
+def test_a_goal_sent_while_the_krc_is_silent_is_refused_and_never_runs_later(make_rig):
+    """Goals sent to a silent KRC are refused at once; the KRC that comes back runs none."""
+    rig = make_rig(command_mode_timeout_s=1.0)
+    c = rig.client
+    assert c.move_joints(_goal_from(c.latest(), {0: 5.0})).wait(20) is GoalStatus.SUCCEEDED
+    snap = c.latest()
+    rig.kill_sim()
+    just_after = c.move_joints(_goal_from(snap, {0: 10.0}))
+    time.sleep(0.3)
+    later = c.move_joints(_goal_from(snap, {0: 15.0}))
+    for handle in (just_after, later):
+        assert handle.wait(3.0) is GoalStatus.FAILED, handle
+        assert 'no measurement from the KRC' in handle.reason, handle
+    time.sleep(0.3)
+    rig.start_sim()
+    time.sleep(0.5)
+    rec = rig.finish()
+    assert not np.any(rec['cmd_state'] == STATE_CMD)
+    assert np.abs(rec['cmd_jnt_pos'] - rec['cmd_jnt_pos'][0]).max() == 0.0
+
+
 # -- 6: a forged measurement --------------------------------------------------------------------
 def test_a_forged_measurement_is_rejected_and_never_commanded(tmp_path):
     """Measurements from the KRC's own port with the next counter, 1.8 rad off, are dropped."""
@@ -155,6 +177,22 @@ def test_a_forged_measurement_is_rejected_and_never_commanded(tmp_path):
     assert krc.state is FriState.CMD and krc.sessions == 1
     sent = sim.recording()['cmd_jnt_pos'].astype(np.float64)
     assert np.abs(sent - np.float32(q0)).max() < 1e-6, 'a forged position was commanded'
+
+
+# -- 7: link counters and a KRC restarted on the same port -----------------------------------
+def test_link_counters_skip_the_wait_for_a_krc_and_a_restart_loses_nothing(make_rig):
+    """No link timeout before a KRC connects; a KRC back on the same port is in order."""
+    rig = make_rig(start_sim=False)
+    time.sleep(0.5)
+    rig.start_sim()
+    assert rig.client.latest().timeouts == 0
+    time.sleep(0.3)
+    rig.kill_sim()
+    time.sleep(0.7)
+    rig.start_sim()
+    snap = rig.client.latest()
+    assert snap.timeouts == 1
+    assert snap.stale == 0 and snap.duplicates == 0
 
 
 # -- 7c: Ctrl-C ---------------------------------------------------------------------------------

@@ -19,6 +19,11 @@ the reason; the request goes to 0; once the KRL program is back to waiting the l
 MONITOR again and the next goal starts a clean session). A link timeout (no measurement
 for ``link_timeout_s``) fails the goal as well and returns to WAITING.
 
+Every goal is answered within its time: one that waits for command mode fails after
+``command_mode_timeout_s`` in any state, and while the link is down (WAITING) a motion goal
+is refused at the next link timeout, so a KRC that comes back never runs a goal that was
+posted while it was silent.
+
 Requests (:class:`Request`) are posted from any thread with :meth:`ControlLoop.post`: a
 ``collections.deque`` append, so the loop takes no lock it could wait on. Goals report
 back through :class:`GoalUpdate` events on the same outlet
@@ -255,6 +260,12 @@ class ControlLoop:
             return self._command_step(steps)
         if state is LoopState.WAITING:
             state = self._state = LoopState.MONITOR
+        goals = self._goals
+        if goals.pending is not None and (time.monotonic() - goals.pending_since
+                                          > self.config.command_mode_timeout_s):
+            # In any state (FAULTED included): a goal never waits longer than its time.
+            self._withdraw_request(self._grant_timeout_text(msr, phase))
+            state = self._state
         if state is LoopState.FAULTED:
             if phase != handshake.KrlPhase.FAULT:
                 self._state = LoopState.MONITOR
@@ -272,16 +283,23 @@ class ControlLoop:
                 self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
                 self._state = LoopState.MONITOR
             elif time.monotonic() - self._request_t > self.config.command_mode_timeout_s:
-                self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
-                self._want_command = False
-                self._state = LoopState.MONITOR
-                self._goals.fail_pending(
-                    f'the KRC did not grant command mode within '
-                    f'{self.config.command_mode_timeout_s:g} s (quality '
-                    f'{enum_name(FriQuality, msr.quality)}, KRL phase '
-                    f'{enum_name(handshake.KrlPhase, phase)})')
+                self._withdraw_request(self._grant_timeout_text(msr, phase))
         self._executor.leave()
         return mirror_joint_position(msr)
+
+    def _withdraw_request(self, reason: str) -> None:
+        """Stop asking for command mode; fail the pending goal with ``reason``."""
+        self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
+        self._want_command = False
+        if self._state is LoopState.REQUESTING:
+            self._state = LoopState.MONITOR
+        self._goals.fail_pending(reason)
+
+    def _grant_timeout_text(self, msr: MeasurementPacket, phase: int) -> str:
+        return (f'the KRC did not grant command mode within '
+                f'{self.config.command_mode_timeout_s:g} s (quality '
+                f'{enum_name(FriQuality, msr.quality)}, KRL phase '
+                f'{enum_name(handshake.KrlPhase, phase)})')
 
     def _enter_command(self, msr: MeasurementPacket) -> None:
         q0 = mirror_joint_position(msr)
@@ -320,18 +338,31 @@ class ControlLoop:
         return mirror_joint_position(msr)
 
     def _on_link_timeout(self) -> None:
-        self._timeouts += 1
+        """No measurement for ``link_timeout_s``: the link is down; refuse what was posted."""
         self._armed = None
         self._endpoint.disarm()
         self._goals.flush()
-        reason = f'no measurement from the KRC for {self.config.link_timeout_s * 1e3:.0f} ms'
-        if self._state in (LoopState.COMMAND, LoopState.REQUESTING):
-            self._goals.fail_all(reason)
         if self._state is not LoopState.WAITING:
+            # One lost link counts once: not the wait for a KRC that never spoke, nor each
+            # timeout of a long silence.
+            self._timeouts += 1
+            reason = (f'no measurement from the KRC for '
+                      f'{self.config.link_timeout_s * 1e3:.0f} ms')
+            self._goals.fail_all(reason)
             self._state = LoopState.WAITING
             self._executor.abort(reason)
             self._want_command = False
             self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
+        if self._inbox:
+            self._drain_inbox()
+
+    def _link_down_text(self) -> str:
+        """Say why a motion request is refused while no measurement arrives."""
+        if not self._last_rx_ns:
+            return 'refused: no measurement from the KRC yet (the FRI link is down)'
+        silent_s = (time.perf_counter_ns() - self._last_rx_ns) * 1e-9
+        return (f'refused: no measurement from the KRC for {silent_s:.1f} s '
+                '(the FRI link is down)')
 
     def _on_cycle_error(self, msr: MeasurementPacket, err: Exception) -> None:
         """Never die silently: hold the KRC's command, report the fault, keep answering."""
@@ -372,11 +403,13 @@ class ControlLoop:
             elif kind is RequestKind.STOP:
                 goals.fail_pending('stopped')
                 goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
+            elif self._state is LoopState.WAITING:
+                goals.report(request.goal_id, GoalStatus.FAILED, self._link_down_text())
             elif (kind in _STREAMED and goals.pending is not None
                   and goals.pending.kind is kind):
-                goals.pending = request  # the newest target replaces the waiting one
+                goals.renew(request, time.monotonic())  # the newest target replaces it
             else:
-                goals.queue(request)
+                goals.queue(request, time.monotonic())
                 self._want_command = True
 
     def _on_command_mode(self, request: Request) -> None:

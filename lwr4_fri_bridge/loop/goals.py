@@ -36,6 +36,8 @@ class GoalBook:
         self.active = 0
         #: The request waiting for command mode, if any.
         self.pending: Request | None = None
+        #: When it was posted (``time.monotonic()``, s): the newest target of a stream.
+        self.pending_since = 0.0
         self._held: list[GoalUpdate] | None = None
 
     def report(self, goal_id: int, status: GoalStatus, reason: str) -> None:
@@ -63,13 +65,27 @@ class GoalBook:
         goal_id, self.active = self.active, 0
         self.report(goal_id, status, reason)
 
-    def queue(self, request: Request) -> None:
-        """Keep ``request`` until command mode (a pending one before it is cancelled)."""
+    def queue(self, request: Request, now: float) -> None:
+        """
+        Keep ``request`` until command mode (a pending one before it is cancelled).
+
+        :param now: ``time.monotonic()``, s
+        """
         if self.pending is not None:
             self.report(self.pending.goal_id, GoalStatus.CANCELLED,
                         f'superseded by goal {request.goal_id}')
         self.pending = request
+        self.pending_since = now
         self.report(request.goal_id, GoalStatus.PENDING, 'waiting for command mode')
+
+    def renew(self, request: Request, now: float) -> None:
+        """
+        Replace the pending request by a newer target of the same stream.
+
+        :param now: ``time.monotonic()``, s
+        """
+        self.pending = request
+        self.pending_since = now
 
     def take_pending(self) -> Request | None:
         """Return the pending request (or None) and forget it."""

@@ -22,13 +22,14 @@ import time
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
-from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Snapshot
+from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, MotionKind, Snapshot
 from lwr4_fri_bridge.robot_types import FriQuality, FriState
 from lwr4_fri_bridge.sim.config import SimulatorConfig
+from lwr4_fri_bridge.sim.krc import CommandStatus
 from lwr4_fri_bridge.sim.simulator import RobotSimulator
 import numpy as np
 import pytest
-from test_control_loop import CYCLE_MS, DT, STATE_CMD
+from test_control_loop import assert_within_limits, CYCLE_MS, DT, STATE_CMD
 
 REST = (0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0)
 
@@ -44,6 +45,19 @@ def _goal_from(snap: Snapshot, deltas_deg: dict[int, float]) -> tuple[float, ...
     for i, d in deltas_deg.items():
         q[i] += math.radians(d)
     return tuple(q)
+
+
+def assert_executed_within_limits(rec: dict) -> None:
+    """
+    Check what the KRC executed: :func:`assert_within_limits` on the in-time answers.
+
+    An answer that came late is not executed (the KRC extrapolates instead): after a stall
+    of this machine it may arrive when the KRC has already fallen back, and would otherwise
+    join the mirrored run that follows.
+    """
+    in_time = rec['cmd_status'] == CommandStatus.IN_TIME
+    assert_within_limits({k: (v[in_time] if k.startswith('cmd_') else v)
+                          for k, v in rec.items()})
 
 
 def _eventually(predicate, timeout_s: float, what: str) -> None:
@@ -137,6 +151,25 @@ def test_a_goal_sent_while_the_krc_is_silent_is_refused_and_never_runs_later(mak
     rec = rig.finish()
     assert not np.any(rec['cmd_state'] == STATE_CMD)
     assert np.abs(rec['cmd_jnt_pos'] - rec['cmd_jnt_pos'][0]).max() == 0.0
+
+
+# -- 5: a link timeout in command mode ----------------------------------------------------------
+def test_a_link_timeout_in_command_mode_brakes_jerk_limited_from_the_last_command(make_rig):
+    """A KRC stalled for 150 ms in command mode: the goal fails, the arm brakes smoothly."""
+    rig = make_rig()
+    c = rig.client
+    handle = c.move_joints(_goal_from(c.latest(), {0: 90.0}))
+    c.wait_for(lambda s: s.motion is MotionKind.JOINT and abs(s.qd_est[0]) > 1.0, 10.0)
+    sim = rig.sims[-1]
+    os.kill(sim.pid, signal.SIGSTOP)
+    time.sleep(0.15)
+    os.kill(sim.pid, signal.SIGCONT)
+    assert handle.wait(5.0) is GoalStatus.FAILED, handle
+    assert 'no measurement from the KRC' in handle.reason
+    c.wait_for(lambda s: s.state is LoopState.MONITOR and s.motion is MotionKind.IDLE, 10.0)
+    again = c.move_joints(_goal_from(c.latest(), {0: -5.0}))
+    assert again.wait(20) is GoalStatus.SUCCEEDED, again
+    assert_executed_within_limits(rig.finish())
 
 
 # -- 6: a forged measurement --------------------------------------------------------------------

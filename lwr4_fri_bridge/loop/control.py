@@ -17,7 +17,10 @@ COMMAND (our commands move the arm; the first one is exactly the KRC's current c
 FAULTED when the KRC falls back to monitor mode by itself (the active goal fails with
 the reason; the request goes to 0; once the KRL program is back to waiting the loop is in
 MONITOR again and the next goal starts a clean session). A link timeout (no measurement
-for ``link_timeout_s``) fails the goal as well and returns to WAITING.
+for ``link_timeout_s``) fails the goal as well and returns to WAITING. In command mode the
+motion is stopped, not dropped: if the next measurement shows the KRC still executing our
+last command (a controller that stalled, not one that fell back or restarted), the answers
+brake jerk-limited from that setpoint and then hand the arm back, like any other stop.
 
 Every goal is answered within its time: one that waits for command mode fails after
 ``command_mode_timeout_s`` in any state, and while the link is down (WAITING) a motion goal
@@ -43,7 +46,7 @@ from typing import Callable, Sequence
 
 from lwr4_fri_bridge.errors import EndpointError
 from lwr4_fri_bridge.fri import handshake
-from lwr4_fri_bridge.fri.endpoint import FriEndpoint
+from lwr4_fri_bridge.fri.endpoint import FriEndpoint, SeqEvent
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
 from lwr4_fri_bridge.kinematics import chain
 from lwr4_fri_bridge.kinematics.frames import compose_frames
@@ -118,6 +121,8 @@ class ControlLoop:
         self._lost_seen = 0
         self._velocity_alpha = 0.0
         self._armed: tuple[float, ...] | None = None
+        #: A link timeout came in command mode: the executor brakes if the KRC resumes.
+        self._suspended = False
         # time.time_ns() - time.perf_counter_ns(): puts the endpoint's receive time on the
         # wall clock for the snapshot's stamp.
         self._wall_offset_ns = time.time_ns() - time.perf_counter_ns()
@@ -259,6 +264,17 @@ class ControlLoop:
                 return armed if steps <= 1 else self._command_step(steps - 1)
             return self._command_step(steps)
         if state is LoopState.WAITING:
+            if self._suspended:
+                self._suspended = False
+                if not mirror and self._krc_resumed(msr, steps):
+                    # Still our session: brake on from the setpoint (see _on_link_timeout).
+                    self._state = LoopState.COMMAND
+                    if armed is not None:
+                        return armed if steps <= 1 else self._command_step(steps - 1)
+                    return self._command_step(steps)
+                self._executor.abort('the KRC did not resume the command-mode session')
+                self._want_command = False
+                self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
             state = self._state = LoopState.MONITOR
         goals = self._goals
         if goals.pending is not None and (time.monotonic() - goals.pending_since
@@ -338,8 +354,13 @@ class ControlLoop:
         return mirror_joint_position(msr)
 
     def _on_link_timeout(self) -> None:
-        """No measurement for ``link_timeout_s``: the link is down; refuse what was posted."""
-        self._armed = None
+        """
+        No measurement for ``link_timeout_s``: the link is down; refuse what was posted.
+
+        In command mode the motion brakes instead of vanishing: the command prepared for
+        the next cycle (``_armed``, the next step of the motion) and the stop after it wait
+        for the KRC; :meth:`_decide` sends them if it resumes our session.
+        """
         self._endpoint.disarm()
         self._goals.flush()
         if self._state is not LoopState.WAITING:
@@ -349,12 +370,35 @@ class ControlLoop:
             reason = (f'no measurement from the KRC for '
                       f'{self.config.link_timeout_s * 1e3:.0f} ms')
             self._goals.fail_all(reason)
+            if self._state is LoopState.COMMAND:
+                self._suspended = True
+                if self._executor.brake(reason):
+                    self._leave_command_mode()
+            else:
+                self._armed = None
+                self._executor.abort(reason)
+                self._want_command = False
+                self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
             self._state = LoopState.WAITING
-            self._executor.abort(reason)
-            self._want_command = False
-            self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
         if self._inbox:
             self._drain_inbox()
+
+    def _krc_resumed(self, msr: MeasurementPacket, steps: int) -> bool:
+        """
+        Return True if the KRC goes on with our session after a silence.
+
+        Its counter follows the last one and its command is the one we sent last, or at
+        most ``steps`` cycles of motion beyond it (the KRC bridges a lost answer by
+        extrapolation).
+        """
+        if self._endpoint.last_event not in (SeqEvent.IN_ORDER, SeqEvent.GAP):
+            return False
+        reach = self._dt * steps
+        for krc, sent, v_max in zip(mirror_joint_position(msr), self._q_sent,
+                                    self.config.limits.velocity):
+            if not abs(krc - sent) <= v_max * reach + 1e-6:
+                return False
+        return True
 
     def _link_down_text(self) -> str:
         """Say why a motion request is refused while no measurement arrives."""
@@ -417,7 +461,7 @@ class ControlLoop:
         self._executor.cancel_release()
         if wanted:
             self._want_command = True
-        elif self._state is LoopState.COMMAND:
+        elif self._state is LoopState.COMMAND or self._suspended:
             # Stop first (jerk-limited), then hand the arm back to the KRC.
             if self._executor.release():
                 self._leave_command_mode()

@@ -83,6 +83,7 @@ class MotionExecutor:
         self.setpoint = Setpoint.at_rest(q0)
         self._guard.reset(q0)
         self._drop_motion()
+        self._leave_after_stop = False
         self._end_deferred(GoalStatus.FAILED, 'a new command-mode session began')
         if self._pending_limits is not None:
             self._apply_limits(q0)
@@ -90,6 +91,21 @@ class MotionExecutor:
     def leave(self) -> None:
         """Command mode is over (the session mirrors the KRC): forget the setpoint."""
         self.setpoint = None
+
+    def brake(self, reason: str) -> bool:
+        """
+        Stop jerk-limited, then leave command mode: the link went silent in command mode.
+
+        The KRC may not have lost the link (a controller that stalled goes on in command
+        mode, executing the last command it got): the stop continues the setpoint, with its
+        velocity and acceleration, from the next cycle on, like any other stop. The active
+        goal is the session's to fail; a request waiting for the running motion's stop
+        fails with ``reason``.
+
+        :return: True if nothing moves: the session may leave command mode now
+        """
+        self._end_deferred(GoalStatus.FAILED, reason)
+        return self.release()
 
     def abort(self, reason: str, *, keep_setpoint: bool = False) -> None:
         """
@@ -102,6 +118,7 @@ class MotionExecutor:
             the loop); otherwise the setpoint goes as well
         """
         self._drop_motion()
+        self._leave_after_stop = False
         self._end_deferred(GoalStatus.FAILED, reason)
         if not keep_setpoint:
             self.setpoint = None

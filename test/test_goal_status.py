@@ -83,3 +83,17 @@ def test_tracker_follows_at_most_keep_goals():
     assert tracker.poll()[1] is None
     handles[1].status = GoalStatus.SUCCEEDED
     assert tracker.poll()[1].stamp_ns == 1
+
+
+def test_a_handle_tracked_with_every_command_of_a_jog_is_one_goal():
+    """A jog's handle, tracked once per command, fails once and pushes no other goal out."""
+    tracker = GoalTracker(keep=3)
+    move, jog = _Handle(GoalStatus.ACTIVE), _Handle(GoalStatus.ACTIVE)
+    tracker.track(move, 'joint_command', 1)
+    for _ in range(10):
+        tracker.track(jog, 'jog/joint', 0)
+    jog.status, jog.reason = GoalStatus.FAILED, 'the KRC fell back to monitor mode'
+    assert tracker.poll() == (GoalReport('joint_command', GoalState.ACTIVE, '', 1),
+                              GoalReport('jog/joint', GoalState.FAILED,
+                                         'the KRC fell back to monitor mode', 0))
+    assert len(tracker.take_failed()) == 1

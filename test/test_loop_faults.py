@@ -142,7 +142,8 @@ def test_a_goal_sent_while_the_krc_is_silent_is_refused_and_never_runs_later(mak
     just_after = c.move_joints(_goal_from(snap, {0: 10.0}))
     time.sleep(0.3)
     later = c.move_joints(_goal_from(snap, {0: 15.0}))
-    for handle in (just_after, later):
+    jog = c.jog_joints((0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    for handle in (just_after, later, jog):
         assert handle.wait(3.0) is GoalStatus.FAILED, handle
         assert 'no measurement from the KRC' in handle.reason, handle
     time.sleep(0.3)
@@ -151,6 +152,34 @@ def test_a_goal_sent_while_the_krc_is_silent_is_refused_and_never_runs_later(mak
     rec = rig.finish()
     assert not np.any(rec['cmd_state'] == STATE_CMD)
     assert np.abs(rec['cmd_jnt_pos'] - rec['cmd_jnt_pos'][0]).max() == 0.0
+
+
+# -- 2: the dead-man across a fallback ----------------------------------------------------------
+def test_a_fallback_ends_the_jog_and_nothing_moves_until_a_new_command(make_rig):
+    """A jog cut by a fallback fails with the reason; its late commands move nothing."""
+    rig = make_rig('--monitor-at', '2.0')
+    c = rig.client
+    c.request_command_mode(True).wait(2.0)
+    c.wait_for(lambda s: s.state is LoopState.COMMAND, 10.0)
+    velocities = (0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 0.0)
+    handles = []
+    deadline = time.monotonic() + 10.0
+    while c.latest().state is LoopState.COMMAND and time.monotonic() < deadline:
+        handles.append(c.jog_joints(velocities))
+        time.sleep(0.02)
+    for _ in range(3):  # the operator lets go only after the fallback
+        c.jog_joints(velocities)
+        time.sleep(0.02)
+    time.sleep(1.0)
+    # The forced fallback, or one that a stall of this machine caused before it.
+    cut = [h for h in set(handles) if h.status is GoalStatus.FAILED]
+    assert cut and all('fell back to monitor mode' in h.reason for h in cut), set(handles)
+    rec = rig.finish()
+    state = rec['cycle_state']
+    commanded = np.flatnonzero(state == STATE_CMD)
+    fallback = commanded[0] + int(np.argmax(state[commanded[0]:] != STATE_CMD))
+    after = rec['krc_cmd_jnt_pos'][fallback:]
+    assert np.abs(after - after[0]).max() < 1e-6, 'the arm moved after the fallback'
 
 
 # -- 5: a link timeout in command mode ----------------------------------------------------------

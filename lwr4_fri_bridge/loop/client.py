@@ -8,7 +8,9 @@ motion call validates its input here, once: the layers below (the request, the l
 motion, the socket) take the vectors as given. It does the heavy planning in the caller's
 thread (inverse kinematics of a PTP goal, validation of a LIN path) and posts a small
 request; it returns a :class:`~lwr4_fri_bridge.loop.handles.MotionHandle` that completes,
-fails or is cancelled. Callers never touch the socket.
+fails or is cancelled. A jog or a stream is one goal: its commands return the same handle
+until it ends (released, stopped, superseded, cut by a fallback); the next command starts a
+new one. Callers never touch the socket.
 
 Requests travel over a transport (:mod:`lwr4_fri_bridge.loop.transport`): the loop in a
 thread of this process or in a child process. Listeners registered with
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 import time
 from typing import Callable
 
@@ -56,6 +59,8 @@ class LoopClient:
         self._override = 1.0
         self._tool = config.active_tool
         self._limits = config.limits
+        self._stream_lock = threading.Lock()
+        self._stream: tuple[MotionHandle, object] | None = None
 
     @classmethod
     def in_thread(cls, config: LoopConfig) -> LoopClient:
@@ -213,32 +218,41 @@ class LoopClient:
                                velocities=velocities)
         return self._post(RequestKind.MOVE_TRAJECTORY, plan)
 
-    def stream_joints(self, q: object) -> None:
-        """Set a streamed joint target (e.g. 30-200 Hz), followed smoothly at the FRI rate."""
+    def stream_joints(self, q: object) -> MotionHandle:
+        """
+        Set a streamed joint target (e.g. 30-200 Hz), followed smoothly at the FRI rate.
+
+        :return: the stream's handle (the same for every target until the stream ends)
+        """
         goal = _finite_vector(q, N_JOINTS, 'joint goal')
         self._check_range(goal)
-        self._transport.post(Request(RequestKind.STREAM_JOINTS, 0, goal))
+        return self._post_streamed(RequestKind.STREAM_JOINTS, goal, None)
 
-    def jog_joints(self, velocities: object) -> None:
-        """Jog with joint velocities (rad/s); repeat within the dead-man time to keep going."""
+    def jog_joints(self, velocities: object) -> MotionHandle:
+        """
+        Jog with joint velocities (rad/s); repeat within the dead-man time to keep going.
+
+        :return: the jog's handle (the same for every command until the jog ends)
+        """
         v = _finite_vector(velocities, N_JOINTS, 'joint velocities')
         limits = self._limits.velocity
         for i, (vi, lim) in enumerate(zip(v, limits)):
             if abs(vi) > lim:
                 raise ValueError(f'jog speed {vi:.3f} rad/s of {JOINT_NAMES_FRI[i]} exceeds '
                                  f'its limit {lim:.3f} rad/s')
-        self._transport.post(Request(RequestKind.JOG_JOINTS, 0, v))
+        return self._post_streamed(RequestKind.JOG_JOINTS, v, None)
 
-    def jog_cartesian(self, twist: object, frame: str = 'base') -> None:
+    def jog_cartesian(self, twist: object, frame: str = 'base') -> MotionHandle:
         """
         Jog the TCP with a twist (vx, vy, vz in m/s, wx, wy, wz in rad/s).
 
         :param frame: ``'base'`` or ``'tool'`` (the twist's coordinates)
+        :return: the jog's handle (the same for every command in this frame until it ends)
         """
         if frame not in ('base', 'tool'):
             raise ValueError(f"jog frame must be 'base' or 'tool', got {frame!r}")
         t = _finite_vector(twist, 6, 'twist')
-        self._transport.post(Request(RequestKind.JOG_CARTESIAN, 0, (t, frame)))
+        return self._post_streamed(RequestKind.JOG_CARTESIAN, (t, frame), frame)
 
     def stop(self) -> MotionHandle:
         """Stop any motion, time-optimal and jerk-limited; the handle completes at rest."""
@@ -289,13 +303,35 @@ class LoopClient:
 
     # -- helpers ---------------------------------------------------------------------------
     def _post(self, kind: RequestKind, payload: object) -> MotionHandle:
-        handle = MotionHandle(next(self._ids), self.stop)
-        self._transport.dispatch.handles[handle.goal_id] = handle
+        handle = self._register()
         try:
             self._transport.post(Request(kind, handle.goal_id, payload))
         except BridgeError:
             del self._transport.dispatch.handles[handle.goal_id]
             raise
+        return handle
+
+    def _post_streamed(self, kind: RequestKind, payload: object, frame: str | None
+                       ) -> MotionHandle:
+        """Post one command of a jog or stream under its goal (a new one once it ended)."""
+        with self._stream_lock:
+            key = (kind, frame)
+            if self._stream is None or self._stream[0].done or self._stream[1] != key:
+                handle = self._register()
+                self._stream = (handle, key)
+            handle = self._stream[0]
+            try:
+                self._transport.post(Request(kind, handle.goal_id, payload))
+            except BridgeError:
+                self._stream = None
+                self._transport.dispatch.handles.pop(handle.goal_id, None)
+                raise
+        return handle
+
+    def _register(self) -> MotionHandle:
+        """Return a new handle that the dispatcher updates."""
+        handle = MotionHandle(next(self._ids), self.stop)
+        self._transport.dispatch.handles[handle.goal_id] = handle
         return handle
 
     def _snapshot(self) -> Snapshot:

@@ -25,7 +25,11 @@ brake jerk-limited from that setpoint and then hand the arm back, like any other
 Every goal is answered within its time: one that waits for command mode fails after
 ``command_mode_timeout_s`` in any state, and while the link is down (WAITING) a motion goal
 is refused at the next link timeout, so a KRC that comes back never runs a goal that was
-posted while it was silent.
+posted while it was silent. A jog waiting for command mode ends once its newest command
+is older than its dead-man time, and a command of a jog or stream that failed or
+was cancelled (a fallback cut it, say) is dropped: after a fallback nothing moves until a
+new one starts. (One that ended by itself, a jog released or a stream at rest at its last
+target, goes on with a later command.)
 
 Requests (:class:`Request`) are posted from any thread with :meth:`ControlLoop.post`: a
 ``collections.deque`` append, so the loop takes no lock it could wait on. Goals report
@@ -66,8 +70,10 @@ GC_FULL_EVERY = 5000
 #: A wall-clock reading between two perf_counter readings at most this far apart (ns)
 #: updates the offset between the clocks; a wider pair was split by a preemption.
 _CLOCK_PAIR_NS = 20_000
-#: Requests sent as a stream (goal 0): a newer one replaces one waiting for command mode.
-_STREAMED = (RequestKind.JOG_JOINTS, RequestKind.JOG_CARTESIAN, RequestKind.STREAM_JOINTS)
+#: Requests sent as a stream, one goal id for many: a newer one replaces one waiting for
+#: command mode; what each is called in a goal's reason.
+_STREAMED = {RequestKind.JOG_JOINTS: 'jog', RequestKind.JOG_CARTESIAN: 'jog',
+             RequestKind.STREAM_JOINTS: 'stream'}
 
 
 def _reason_text(msr: MeasurementPacket) -> str:
@@ -276,11 +282,8 @@ class ControlLoop:
                 self._want_command = False
                 self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
             state = self._state = LoopState.MONITOR
-        goals = self._goals
-        if goals.pending is not None and (time.monotonic() - goals.pending_since
-                                          > self.config.command_mode_timeout_s):
-            # In any state (FAULTED included): a goal never waits longer than its time.
-            self._withdraw_request(self._grant_timeout_text(msr, phase))
+        if self._goals.pending is not None:
+            self._expire_pending(msr, phase)
             state = self._state
         if state is LoopState.FAULTED:
             if phase != handshake.KrlPhase.FAULT:
@@ -302,6 +305,25 @@ class ControlLoop:
                 self._withdraw_request(self._grant_timeout_text(msr, phase))
         self._executor.leave()
         return mirror_joint_position(msr)
+
+    def _expire_pending(self, msr: MeasurementPacket, phase: int) -> None:
+        """
+        Fail the pending goal if it waited too long, in any state (FAULTED included).
+
+        A goal waits at most ``command_mode_timeout_s`` (then the request for command mode
+        is withdrawn); a jog only as long as its newest command is younger than its
+        dead-man time, so that it never starts from a command older than that. (A stream's
+        targets are positions: the newest is followed however old.)
+        """
+        goals = self._goals
+        now = time.monotonic()
+        dead_man = self.config.jog_timeout_s
+        if (_STREAMED.get(goals.pending.kind) == 'jog'
+                and now - goals.pending_renewed > dead_man):
+            goals.fail_pending(f'the jog ended before command mode was granted: no new '
+                               f'command within its dead-man time of {dead_man:g} s')
+        elif now - goals.pending_since > self.config.command_mode_timeout_s:
+            self._withdraw_request(self._grant_timeout_text(msr, phase))
 
     def _withdraw_request(self, reason: str) -> None:
         """Stop asking for command mode; fail the pending goal with ``reason``."""
@@ -428,6 +450,8 @@ class ControlLoop:
         while inbox:
             request = inbox.popleft()
             kind = request.kind
+            if kind in _STREAMED and goals.was_cut(request.goal_id):
+                continue  # a late command of a jog or stream that was cut: moves nothing
             if kind is RequestKind.SHUTDOWN:
                 self._stop.set()
             elif kind is RequestKind.SET_OVERRIDE:
@@ -450,8 +474,8 @@ class ControlLoop:
             elif self._state is LoopState.WAITING:
                 goals.report(request.goal_id, GoalStatus.FAILED, self._link_down_text())
             elif (kind in _STREAMED and goals.pending is not None
-                  and goals.pending.kind is kind):
-                goals.renew(request, time.monotonic())  # the newest target replaces it
+                  and goals.pending.goal_id == request.goal_id):
+                goals.renew(request, time.monotonic())  # the newest command replaces it
             else:
                 goals.queue(request, time.monotonic())
                 self._want_command = True

@@ -35,6 +35,10 @@ from lwr4_fri_bridge.motion.trajectory import TrajectoryPlan
 from lwr4_fri_bridge.robot_types import N_JOINTS
 
 Joints = tuple[float, ...]
+#: How a motion that ended by itself is reported (default: 'reached').
+_DONE = {MotionKind.JOG_JOINT: 'stopped: no jog command within the dead-man time',
+         MotionKind.JOG_CARTESIAN: 'stopped: no jog command within the dead-man time',
+         MotionKind.STREAM: 'reached the last streamed target'}
 
 
 class MotionExecutor:
@@ -311,11 +315,13 @@ class MotionExecutor:
         kind, self.kind = self.kind, MotionKind.IDLE
         if kind is MotionKind.STOPPING:
             self._goals.end(GoalStatus.SUCCEEDED, 'stopped')
-        elif kind is not MotionKind.JOG_CARTESIAN and motion.error:
+        elif kind is MotionKind.JOG_CARTESIAN and motion.error:
             # A Cartesian jog that halted (``blocked``) went as far as it could: not a failure.
+            self._goals.end(GoalStatus.SUCCEEDED, f'halted: {motion.error}')
+        elif motion.error:
             self._goals.end(GoalStatus.FAILED, motion.error)
         else:
-            self._goals.end(GoalStatus.SUCCEEDED, 'reached')
+            self._goals.end(GoalStatus.SUCCEEDED, _DONE.get(kind, 'reached'))
         leave, self._leave_after_stop = self._leave_after_stop, False
         deferred, self._deferred = self._deferred, None
         if deferred is not None:

@@ -3,21 +3,26 @@
 """
 Goal bookkeeping of the control loop: which goal runs, which one waits, what is reported.
 
-A goal is a request with a non-zero ``goal_id`` (streamed targets and jog commands carry 0
-and are never reported). :class:`GoalBook` knows the *active* goal (the motion running in
-command mode), the *pending* request (posted outside command mode, started once it is
-granted) and sends every :class:`~lwr4_fri_bridge.loop.messages.GoalUpdate` through the
-loop's outlet, or holds the updates back while the loop prepares a command that has not been
-sent yet.
+A goal is a request with a non-zero ``goal_id`` (requests with 0 are never reported). A
+jog or a stream is one goal for all its commands: they carry the same id until it ends.
+:class:`GoalBook` knows the *active* goal (the motion running in command mode), the
+*pending* request (posted outside command mode, started once it is granted), the goals
+that failed or were cancelled lately (a late command of a jog that a fallback cut must not
+start it again) and sends every
+:class:`~lwr4_fri_bridge.loop.messages.GoalUpdate` through the loop's outlet, or holds the
+updates back while the loop prepares a command that has not been sent yet.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Callable
 
 from lwr4_fri_bridge.loop.messages import GoalStatus, GoalUpdate, Request
 
 Outlet = Callable[[object], None]
+#: How many cut goals :meth:`GoalBook.was_cut` remembers.
+_CUT_KEPT = 16
 
 
 class GoalBook:
@@ -36,18 +41,26 @@ class GoalBook:
         self.active = 0
         #: The request waiting for command mode, if any.
         self.pending: Request | None = None
-        #: When it was posted (``time.monotonic()``, s): the newest target of a stream.
+        #: When it was queued, and when its newest target came (``time.monotonic()``, s).
         self.pending_since = 0.0
+        self.pending_renewed = 0.0
         self._held: list[GoalUpdate] | None = None
+        self._cut: deque[int] = deque(maxlen=_CUT_KEPT)
 
     def report(self, goal_id: int, status: GoalStatus, reason: str) -> None:
         """Send (or hold) an update of goal ``goal_id``; goal 0 is not reported."""
         if goal_id:
+            if status is GoalStatus.FAILED or status is GoalStatus.CANCELLED:
+                self._cut.append(goal_id)
             update = GoalUpdate(goal_id, status, reason)
             if self._held is not None:
                 self._held.append(update)
             else:
                 self._outlet(update)
+
+    def was_cut(self, goal_id: int) -> bool:
+        """Return True if goal ``goal_id`` (not 0) failed or was cancelled lately."""
+        return goal_id in self._cut
 
     def activate(self, goal_id: int, what: str) -> None:
         """Make ``goal_id`` the active goal (unless 0) and report it ACTIVE with ``what``."""
@@ -75,17 +88,17 @@ class GoalBook:
             self.report(self.pending.goal_id, GoalStatus.CANCELLED,
                         f'superseded by goal {request.goal_id}')
         self.pending = request
-        self.pending_since = now
+        self.pending_since = self.pending_renewed = now
         self.report(request.goal_id, GoalStatus.PENDING, 'waiting for command mode')
 
     def renew(self, request: Request, now: float) -> None:
         """
-        Replace the pending request by a newer target of the same stream.
+        Replace the pending request by a newer command of the same jog or stream.
 
         :param now: ``time.monotonic()``, s
         """
         self.pending = request
-        self.pending_since = now
+        self.pending_renewed = now
 
     def take_pending(self) -> Request | None:
         """Return the pending request (or None) and forget it."""

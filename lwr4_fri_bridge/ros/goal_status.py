@@ -124,9 +124,15 @@ class GoalTracker:
         self._failed: list[GoalReport] = []  # since the last take_failed, oldest first
 
     def track(self, handle: Handle, what: str, stamp_ns: int) -> None:
-        """Follow the goal of ``handle``, carried by input ``what`` stamped ``stamp_ns``."""
+        """
+        Follow the goal of ``handle``, carried by input ``what`` stamped ``stamp_ns``.
+
+        A jog or stream returns the same handle for each of its commands: it is one goal.
+        """
         with self._lock:
             self._harvest()
+            if any(tracked is handle for tracked, _, _ in self._flying):
+                return
             self._flying = [(handle, what, stamp_ns)] + self._flying[:self._keep - 1]
 
     def refuse(self, what: str, reason: str, stamp_ns: int = 0) -> GoalReport:

@@ -19,6 +19,7 @@ import subprocess
 import sys
 import time
 
+from lwr4_fri_bridge.errors import MotionError
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
@@ -180,6 +181,46 @@ def test_a_fallback_ends_the_jog_and_nothing_moves_until_a_new_command(make_rig)
     fallback = commanded[0] + int(np.argmax(state[commanded[0]:] != STATE_CMD))
     after = rec['krc_cmd_jnt_pos'][fallback:]
     assert np.abs(after - after[0]).max() < 1e-6, 'the arm moved after the fallback'
+
+
+# -- 4: the loop process dies -------------------------------------------------------------------
+def test_a_killed_loop_process_fails_the_goal_and_a_new_one_takes_over(make_rig):
+    """A loop process killed (-9): the goal fails with the cause; a new loop process runs."""
+    rig = make_rig()
+    c = rig.client
+    c.set_override(0.25).wait(1.0)
+    handle = c.move_joints(_goal_from(c.latest(), {0: 40.0}))
+    c.wait_for(lambda s: s.motion is MotionKind.JOINT, 10.0)
+    old = c.pid
+    os.kill(old, signal.SIGKILL)
+    assert handle.wait(5.0) is GoalStatus.FAILED
+    assert 'loop process' in handle.reason and 'SIGKILL' in handle.reason, handle.reason
+    _eventually(lambda: c.loop_restarts == 1 and c.loop_alive, 30.0, 'a restarted loop')
+    assert c.pid != old and c.loop_failure == ''
+    snap = c.wait_for(lambda s: s.state is LoopState.MONITOR, 15.0)
+    assert snap.override == 0.25, 'the override was not carried over'
+    again = c.move_joints(_goal_from(snap, {0: -3.0}))
+    assert again.wait(20) is GoalStatus.SUCCEEDED, again
+    assert_executed_within_limits(rig.finish())
+
+
+def test_a_loop_process_that_stays_dead_refuses_requests_with_the_cause():
+    """Without restarts, a killed loop process makes every request fail with its exit."""
+    client = LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0),
+                                   max_restarts=0)
+    try:
+        assert client.loop_alive
+        os.kill(client.pid, signal.SIGKILL)
+        _eventually(lambda: not client.loop_alive, 5.0, 'the death noticed')
+        assert 'SIGKILL' in client.loop_failure
+        for request in (lambda: client.move_joints(REST), lambda: client.set_override(0.5),
+                        lambda: client.jog_joints((0.1,) * 7)):
+            with pytest.raises(MotionError, match=r'loop process \d+ died \(killed by '
+                                                  r'signal SIGKILL\)') as err:
+                request()
+            assert 'Broken pipe' not in str(err.value)
+    finally:
+        client.close()
 
 
 # -- 5: a link timeout in command mode ----------------------------------------------------------

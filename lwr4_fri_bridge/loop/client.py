@@ -15,7 +15,10 @@ new one. Callers never touch the socket.
 Requests travel over a transport (:mod:`lwr4_fri_bridge.loop.transport`): the loop in a
 thread of this process or in a child process. Listeners registered with
 :meth:`LoopClient.add_listener` get every snapshot in the transport's dispatcher thread,
-in order.
+in order. A loop process that dies is started again (:class:`ProcessTransport`):
+:attr:`LoopClient.loop_alive`, :attr:`LoopClient.loop_failure` and the loop listeners
+(:meth:`LoopClient.add_loop_listener`) say so; while no loop runs, every call that posts a
+request raises :class:`~lwr4_fri_bridge.errors.MotionError` with the cause.
 """
 
 from __future__ import annotations
@@ -32,7 +35,8 @@ from lwr4_fri_bridge.kinematics.frames import Frame12, frame_from_matrix, matrix
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Request, RequestKind, Snapshot
-from lwr4_fri_bridge.loop.transport import Listener, ProcessTransport, ThreadTransport, Transport
+from lwr4_fri_bridge.loop.transport import (Listener, LoopListener, ProcessTransport,
+                                            ThreadTransport, Transport)
 from lwr4_fri_bridge.motion import cartesian_step_path, MotionLimits, plan_linear_path, Setpoint
 from lwr4_fri_bridge.motion.common import check_within
 from lwr4_fri_bridge.motion.trajectory import plan_trajectory
@@ -68,9 +72,14 @@ class LoopClient:
         return cls(ThreadTransport(config), config)
 
     @classmethod
-    def in_process(cls, config: LoopConfig) -> LoopClient:
-        """Start a loop in a child process."""
-        return cls(ProcessTransport(config), config)
+    def in_process(cls, config: LoopConfig, *, max_restarts: int = 3) -> LoopClient:
+        """
+        Start a loop in a child process.
+
+        :param max_restarts: a loop process that dies is started again, unless it died
+            more often than this within a minute (0: never)
+        """
+        return cls(ProcessTransport(config, max_restarts=max_restarts), config)
 
     # -- state ---------------------------------------------------------------------------
     @property
@@ -82,6 +91,25 @@ class LoopClient:
     def pid(self) -> int:
         """Return the process id the loop runs in (this one for a thread loop)."""
         return self._transport.pid
+
+    @property
+    def loop_alive(self) -> bool:
+        """Return True while the control loop runs and takes requests."""
+        return self._transport.alive
+
+    @property
+    def loop_failure(self) -> str:
+        """Return why the control loop does not run, e.g. how its process died ('' if it runs)."""
+        return self._transport.failure
+
+    @property
+    def loop_restarts(self) -> int:
+        """Return how often the loop process was started again after it died."""
+        return self._transport.restarts
+
+    def add_loop_listener(self, listener: LoopListener) -> None:
+        """Call ``listener(text)`` when the loop process dies or a new one takes over."""
+        self._transport.dispatch.loop_listeners.append(listener)
 
     def latest(self) -> Snapshot | None:
         """Return the newest snapshot (None before the first measurement)."""

@@ -139,6 +139,11 @@ class ControlLoop:
         """Return the (address, port) the FRI socket is bound to."""
         return self._endpoint.address
 
+    @property
+    def running(self) -> bool:
+        """Return True while the loop's thread (:meth:`start`) runs."""
+        return self._thread is not None and self._thread.is_alive()
+
     def post(self, request: Request) -> None:
         """Hand a request to the loop (any thread; never blocks)."""
         self._inbox.append(request)
@@ -281,7 +286,13 @@ class ControlLoop:
                 self._executor.abort('the KRC did not resume the command-mode session')
                 self._want_command = False
                 self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
-            state = self._state = LoopState.MONITOR
+            if phase == handshake.KrlPhase.FAULT:
+                # A KRC that fell back before we saw it (a new loop process, a link that
+                # came back): its program waits for a request other than command mode.
+                self._fault = _reason_text(msr)
+                state = self._state = LoopState.FAULTED
+            else:
+                state = self._state = LoopState.MONITOR
         if self._goals.pending is not None:
             self._expire_pending(msr, phase)
             state = self._state

@@ -13,13 +13,24 @@ How requests reach a running control loop and its events come back: the two tran
 
 Both hand every event to a :class:`Dispatch` in a dispatcher thread of this process: it
 keeps the latest snapshot, calls the listeners in order and updates the goal handles.
+
+A loop process that dies (``kill -9``, a crash) is noticed at once (its end of the request
+socket closes): the running goals fail with its exit status, the latest snapshot is
+dropped, the loop listeners are told and a new loop process is started on the same FRI
+port, a new session in monitor mode (nothing moves until a new goal), with the speed
+override, tool and limits set last. While it starts, and for good after
+``max_restarts`` deaths within :data:`RESTART_WINDOW_S`, every request raises
+:class:`~lwr4_fri_bridge.errors.MotionError` saying how the process died.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
 import os
 import pickle
+import select
+import signal
 import socket
 import subprocess
 import sys
@@ -32,9 +43,11 @@ from lwr4_fri_bridge.loop import process
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.control import ControlLoop
 from lwr4_fri_bridge.loop.handles import MotionHandle
-from lwr4_fri_bridge.loop.messages import GoalStatus, GoalUpdate, Request, Snapshot
+from lwr4_fri_bridge.loop.messages import GoalStatus, GoalUpdate, Request, RequestKind, Snapshot
 
 Listener = Callable[[Snapshot], None]
+#: Told what happened when the loop process dies or is started again (a line of text).
+LoopListener = Callable[[str], None]
 
 #: The module the loop process runs (``python -m``); taken from the import, so a move of
 #: that module breaks here at import time rather than when a process fails to start.
@@ -43,6 +56,12 @@ PROCESS_MODULE = process.__name__
 _POLL_S = 0.0005
 #: Interpreter switch interval while a loop thread runs, s (CPython's default is 5 ms).
 THREAD_SWITCH_INTERVAL_S = 1e-4
+#: A loop process is not started again once it died more than ``max_restarts`` times
+#: within this many seconds (a crash that would repeat), s.
+RESTART_WINDOW_S = 60.0
+#: The requests that set the loop up rather than move it: a new loop process gets the
+#: newest of each again.
+_SETTINGS = (RequestKind.SET_OVERRIDE, RequestKind.SET_TOOL, RequestKind.SET_LIMITS)
 
 
 class Dispatch:
@@ -53,6 +72,7 @@ class Dispatch:
         self.latest: Snapshot | None = None
         self.handles: dict[int, MotionHandle] = {}
         self.listeners: list[Listener] = []
+        self.loop_listeners: list[LoopListener] = []
 
     def apply(self, event: object) -> None:
         """Take one event of the loop: a :class:`Snapshot` or a :class:`GoalUpdate`."""
@@ -69,8 +89,14 @@ class Dispatch:
 
     def fail_all(self, reason: str) -> None:
         """Fail every goal still open (the loop is gone)."""
-        for handle in list(self.handles.values()):
+        for goal_id, handle in list(self.handles.items()):
             handle.update(GoalStatus.FAILED, reason)
+            self.handles.pop(goal_id, None)
+
+    def tell(self, text: str) -> None:
+        """Tell the loop listeners that the loop process died or started again."""
+        for listener in self.loop_listeners:
+            listener(text)
 
 
 class Transport(Protocol):
@@ -86,8 +112,20 @@ class Transport(Protocol):
     def pid(self) -> int:
         """Return the process id the loop runs in."""
 
+    @property
+    def alive(self) -> bool:
+        """Return True while the loop runs (and takes requests)."""
+
+    @property
+    def failure(self) -> str:
+        """Return why the loop does not run ('' while it does)."""
+
+    @property
+    def restarts(self) -> int:
+        """Return how often the loop was started again after it died."""
+
     def post(self, request: Request) -> None:
-        """Hand a request to the loop."""
+        """Hand a request to the loop; raise MotionError if it does not run."""
 
     def close(self) -> None:
         """Stop the loop; never raises."""
@@ -126,8 +164,25 @@ class ThreadTransport:
         """Return this process's id (the loop runs in a thread of it)."""
         return os.getpid()
 
+    @property
+    def alive(self) -> bool:
+        """Return True while the loop thread runs."""
+        return self._loop.running
+
+    @property
+    def failure(self) -> str:
+        """Return why the loop does not run ('' while it does)."""
+        return '' if self._loop.running else 'the control loop thread has ended'
+
+    @property
+    def restarts(self) -> int:
+        """Return 0: a loop thread is not started again."""
+        return 0
+
     def post(self, request: Request) -> None:
-        """Hand a request to the loop."""
+        """Hand a request to the loop; raise MotionError once its thread has ended."""
+        if not self._loop.running:
+            raise MotionError(self.failure)
         self._loop.post(request)
 
     def _pump(self) -> None:
@@ -149,17 +204,15 @@ class ThreadTransport:
         sys.setswitchinterval(self._switch_interval)
 
 
-class ProcessTransport:
-    """Run the control loop in a child process (its own interpreter lock)."""
+class _Child:
+    """One loop process and this end of its two sockets."""
 
-    def __init__(self, config: LoopConfig, *, start_timeout_s: float = 20.0) -> None:
+    def __init__(self, config: LoopConfig, start_timeout_s: float) -> None:
         """
         Start the loop process and wait until its FRI socket is bound.
 
         :raises EndpointError: the child could not bind or did not start in time
         """
-        self.dispatch = Dispatch()
-        self._thread: threading.Thread | None = None
         req_parent, req_child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         evt_parent, evt_child = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
         evt_parent.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
@@ -170,28 +223,91 @@ class ProcessTransport:
         # its request socket closes, also if this process is killed. Not a session of its
         # own: with autogrouped scheduling a new session would be a CPU group of its own,
         # where the loop's nice value no longer counts against anything else.
-        self._process = subprocess.Popen(
+        self.process = subprocess.Popen(
             [sys.executable, '-m', PROCESS_MODULE, str(fds[0]), str(fds[1])],
             stdin=subprocess.PIPE, pass_fds=fds, process_group=0)
-        self._process.stdin.write(pickle.dumps(config, pickle.HIGHEST_PROTOCOL))
-        self._process.stdin.close()
         req_child.close()
         evt_child.close()
-        self._requests = req_parent
-        self._events = evt_parent
-        self._events.settimeout(start_timeout_s)
+        self.requests = req_parent
+        self.events = evt_parent
+        self.address: tuple[str, int] = ('', 0)
         try:
-            kind, value = pickle.loads(self._events.recv(65536))
+            self.process.stdin.write(pickle.dumps(config, pickle.HIGHEST_PROTOCOL))
+            self.process.stdin.close()
+            self.events.settimeout(start_timeout_s)
+            kind, value = pickle.loads(self.events.recv(65536))
         except (OSError, EOFError, pickle.UnpicklingError) as err:
-            self.close()
+            self.stop()
             raise EndpointError(f'the control loop process did not start: {err}') from err
         if kind == 'error':
-            self.close()
+            self.stop()
             raise EndpointError(value)
-        self._address = tuple(value)
-        self._events.settimeout(0.2)
-        self._running = True
+        self.address = tuple(value)
+        self.events.setblocking(False)
+
+    def exit_text(self, timeout_s: float = 2.0) -> str:
+        """Wait for the process to end; say how it ended."""
+        try:
+            code = self.process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            return f'the control loop process {self.process.pid} stopped answering'
+        if code < 0:
+            try:
+                how = f'killed by signal {signal.Signals(-code).name}'
+            except ValueError:
+                how = f'killed by signal {-code}'
+        else:
+            how = f'exit code {code}'
+        return f'the control loop process {self.process.pid} died ({how})'
+
+    def stop(self) -> None:
+        """End the process (EOF on its request socket), close the sockets; never raises."""
+        try:
+            self.requests.shutdown(socket.SHUT_WR)
+        except OSError:
+            pass
+        try:
+            self.process.wait(3.0)
+        except subprocess.TimeoutExpired:
+            self.process.terminate()
+            try:
+                self.process.wait(2.0)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        self.requests.close()
+        self.events.close()
+
+
+class ProcessTransport:
+    """
+    Run the control loop in a child process (its own interpreter lock); restart it if it dies.
+
+    :param config: the loop's settings
+    :param start_timeout_s: how long the loop process may take to start, s
+    :param max_restarts: deaths within :data:`RESTART_WINDOW_S` after which the loop
+        process is not started again (0: never restart)
+    :raises EndpointError: the loop process could not bind or did not start in time
+    """
+
+    def __init__(self, config: LoopConfig, *, start_timeout_s: float = 20.0,
+                 max_restarts: int = 3) -> None:
+        """Start the loop process and wait until its FRI socket is bound."""
+        if max_restarts < 0:
+            raise ValueError(f'max_restarts must not be negative, got {max_restarts}')
+        self.dispatch = Dispatch()
+        self._config = config
+        self._start_timeout_s = start_timeout_s
+        self._max_restarts = max_restarts
         self._lock = threading.Lock()
+        self._settings: dict[RequestKind, Request] = {}
+        self._deaths: deque[float] = deque()
+        self._closing = False
+        self._restarts = 0
+        self._failure = ''
+        self._child: _Child | None = _Child(config, start_timeout_s)
+        self._address = self._child.address
+        self._pid = self._child.process.pid
         self._thread = threading.Thread(target=self._pump, name='lwr4_dispatch', daemon=True)
         self._thread.start()
 
@@ -202,43 +318,124 @@ class ProcessTransport:
 
     @property
     def pid(self) -> int:
-        """Return the process id of the loop process."""
-        return self._process.pid
+        """Return the process id of the (newest) loop process."""
+        return self._pid
+
+    @property
+    def alive(self) -> bool:
+        """Return True while a loop process runs and takes requests."""
+        return self._child is not None
+
+    @property
+    def failure(self) -> str:
+        """Return why no loop process runs ('' while one does)."""
+        return self._failure
+
+    @property
+    def restarts(self) -> int:
+        """Return how often a loop process was started again after one died."""
+        return self._restarts
 
     def post(self, request: Request) -> None:
-        """Send a request to the loop process."""
+        """
+        Send a request to the loop process.
+
+        :raises MotionError: no loop process runs (the text says how the last one ended)
+        """
         data = pickle.dumps(request, pickle.HIGHEST_PROTOCOL)
         with self._lock:
+            child = self._child
+            if child is None:
+                raise MotionError(self._failure)
             try:
-                self._requests.sendall(len(data).to_bytes(4, 'little') + data)
+                child.requests.sendall(len(data).to_bytes(4, 'little') + data)
             except OSError as err:
-                raise MotionError(f'the control loop process is gone: {err}') from err
+                raise MotionError(child.exit_text(1.0)) from err
+            if request.kind in _SETTINGS:
+                self._settings[request.kind] = request._replace(goal_id=0)
 
     def _pump(self) -> None:
-        while self._running:
-            try:
-                data = self._events.recv(65536)
-            except socket.timeout:
-                if self._process.poll() is not None:
-                    break
-                continue
-            except OSError:
+        child = self._child
+        while child is not None:
+            self._serve(child)
+            if self._closing:
                 break
-            self.dispatch.apply(pickle.loads(data))
+            child = self._replace(child)
         self.dispatch.fail_all('the control loop process ended')
+
+    def _serve(self, child: _Child) -> None:
+        """Apply the events of ``child`` until it ends or the transport closes."""
+        watched = (child.events, child.requests)
+        while not self._closing:
+            try:
+                readable, _, _ = select.select(watched, (), (), 0.2)
+            except (OSError, ValueError):
+                return
+            ended = child.requests in readable or child.process.poll() is not None
+            if child.events in readable or ended:
+                self._drain(child.events)
+            if ended:  # the child never writes: readable means its end closed
+                return
+
+    def _drain(self, events: socket.socket) -> None:
+        apply = self.dispatch.apply
+        while True:
+            try:
+                data = events.recv(65536)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            apply(pickle.loads(data))
+
+    def _replace(self, dead: _Child) -> _Child | None:
+        """Report the death of ``dead``; start a new loop process if allowed."""
+        text = dead.exit_text()
+        now = time.monotonic()
+        deaths = self._deaths
+        deaths.append(now)
+        while deaths[0] < now - RESTART_WINDOW_S:
+            deaths.popleft()
+        restart = len(deaths) <= self._max_restarts
+        with self._lock:
+            self._child = None
+            self._failure = text + ('; a new one is starting' if restart else
+                                    f'; not started again ({len(deaths)} deaths within '
+                                    f'{RESTART_WINDOW_S:g} s, {self._max_restarts} restarts '
+                                    'allowed)')
+        dead.stop()
+        self.dispatch.latest = None  # it described a session that is over
+        self.dispatch.fail_all(text)
+        self.dispatch.tell(self._failure)
+        if not restart:
+            return None
+        try:
+            child = _Child(replace(self._config, port=self._address[1]), self._start_timeout_s)
+        except EndpointError as err:
+            self._failure = f'{text}; starting a new one failed: {err}'
+            self.dispatch.tell(self._failure)
+            return None
+        with self._lock:
+            if self._closing:
+                child.stop()
+                return None
+            for request in self._settings.values():
+                data = pickle.dumps(request, pickle.HIGHEST_PROTOCOL)
+                child.requests.sendall(len(data).to_bytes(4, 'little') + data)
+            self._child, self._pid, self._failure = child, child.process.pid, ''
+            self._restarts += 1
+        self.dispatch.tell(f'the control loop process {child.process.pid} took over on UDP '
+                           f'{child.address[0]}:{child.address[1]} (restart '
+                           f'{self._restarts}): a new session, in monitor mode')
+        return child
 
     def close(self) -> None:
         """End the loop process and the dispatcher; never raises."""
-        self._running = False
-        try:
-            self._requests.close()
-        except OSError:
-            pass
-        try:
-            self._process.wait(3.0)
-        except subprocess.TimeoutExpired:
-            self._process.terminate()
-            self._process.wait(2.0)
-        if self._thread is not None:
-            self._thread.join(2.0)
-        self._events.close()
+        with self._lock:
+            self._closing = True
+            child, self._child = self._child, None
+            self._failure = 'the control loop was closed'
+        if child is not None:
+            child.stop()
+        if self._thread is not threading.current_thread():
+            self._thread.join(5.0)

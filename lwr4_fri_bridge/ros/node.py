@@ -98,6 +98,7 @@ class BridgeNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._count = 0
         self._client.add_listener(self._on_snapshot)
+        self._client.add_loop_listener(self.get_logger().error)
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate run-time changes; a bad value is rejected with the reason."""
@@ -221,8 +222,11 @@ class BridgeNode(Node):
             self.get_logger().info(line)
 
     def _publish_diagnostics(self) -> None:
-        array = DiagnosticArray(status=[link_status(
-            self._client.latest(), now_ns=time.time_ns(), node=self._diagnostic_name)])
+        status = link_status(self._client.latest(), now_ns=time.time_ns(),
+                             node=self._diagnostic_name)
+        if not self._client.loop_alive:  # how the loop process died, while none runs
+            status.level, status.message = DiagnosticStatus.ERROR, self._client.loop_failure
+        array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(array)
 

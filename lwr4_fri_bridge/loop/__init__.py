@@ -9,8 +9,10 @@ The loop runs in a thread or in a process of its own and is driven through
 
 ``messages`` (what crosses the loop's boundary), ``config`` (``LoopConfig``), ``control``
 (``ControlLoop``, the session's state machine), ``executor`` (``MotionExecutor``, the
-motions in command mode), ``goals`` (``GoalBook``), ``handles`` (``MotionHandle``),
-``transport`` (thread and process transports), ``client`` (``LoopClient``), ``process``
-(the loop process's entry point), ``ring`` and ``ring_record`` (the shared-memory state ring
-the loop writes every cycle into and other processes read).
+motions in command mode), ``goals`` (``GoalBook``), ``snapshots`` (``SnapshotMaker``, the
+bookkeeping after each answer), ``handles`` (``MotionHandle``), ``transport`` (thread and
+process transports; a loop process that dies is started again), ``client``
+(``LoopClient``), ``process`` (the loop process's entry point), ``ring`` and
+``ring_record`` (the shared-memory state ring the loop writes every cycle into and other
+processes read).
 """

@@ -6,10 +6,10 @@ The control loop's FRI session: one thread owns the endpoint and answers every m
 The robot paces the loop. Each cycle it blocks on the next measurement, drains the request
 mailbox, decides the command (mirror the KRC outside command mode; otherwise the
 :class:`~lwr4_fri_bridge.loop.executor.MotionExecutor` steps the active motion and passes
-it through the command guard) and sends it. Only then does it do
-the bookkeeping that the answer does not depend on: the velocity estimate, forward
-kinematics of the measured joints, and the immutable :class:`Snapshot` handed to the
-``outlet`` callable (a latest-value slot, a deque or a socket: it must never block).
+it through the command guard) and sends it. Only then does it do the bookkeeping that the
+answer does not depend on (:class:`~lwr4_fri_bridge.loop.snapshots.SnapshotMaker`) and hand
+the :class:`Snapshot` to the ``outlet`` (a latest-value slot, a deque or a socket: it must
+never block).
 
 States (:class:`LoopState`): WAITING for the KRC -> MONITOR (mirror) -> REQUESTING (asked
 the KRL program for command mode through ``$FRI_FRM_INT[1]``; still mirroring) ->
@@ -22,14 +22,12 @@ motion is stopped, not dropped: if the next measurement shows the KRC still exec
 last command (a controller that stalled, not one that fell back or restarted), the answers
 brake jerk-limited from that setpoint and then hand the arm back, like any other stop.
 
-Every goal is answered within its time: one that waits for command mode fails after
-``command_mode_timeout_s`` in any state, and while the link is down (WAITING) a motion goal
-is refused at the next link timeout, so a KRC that comes back never runs a goal that was
-posted while it was silent. A jog waiting for command mode ends once its newest command
-is older than its dead-man time, and a command of a jog or stream that failed or
-was cancelled (a fallback cut it, say) is dropped: after a fallback nothing moves until a
-new one starts. (One that ended by itself, a jog released or a stream at rest at its last
-target, goes on with a later command.)
+Every goal is answered in time: one waiting for command mode fails after
+``command_mode_timeout_s`` in any state; while the link is down (WAITING) a motion goal is
+refused at the next link timeout, so a KRC that comes back never runs a stale goal. A jog
+waiting for command mode ends once its newest command is older than its dead-man time, and
+the commands of a jog or stream that failed or was cancelled (a fallback cut it) are
+dropped: after a fallback nothing moves until a new one starts.
 
 Requests (:class:`Request`) are posted from any thread with :meth:`ControlLoop.post`: a
 ``collections.deque`` append, so the loop takes no lock it could wait on. Goals report
@@ -43,7 +41,6 @@ from __future__ import annotations
 
 from collections import deque
 import gc
-import math
 import threading
 import time
 from typing import Callable, Sequence
@@ -52,13 +49,12 @@ from lwr4_fri_bridge.errors import EndpointError
 from lwr4_fri_bridge.fri import handshake
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint, SeqEvent
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
-from lwr4_fri_bridge.kinematics import chain
-from lwr4_fri_bridge.kinematics.frames import compose_frames
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.executor import MotionExecutor
 from lwr4_fri_bridge.loop.goals import GoalBook
-from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Request, RequestKind, Snapshot
-from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState, N_JOINTS, wire_enum
+from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Request, RequestKind
+from lwr4_fri_bridge.loop.snapshots import SnapshotMaker
+from lwr4_fri_bridge.robot_types import enum_name, FriQuality, N_JOINTS
 
 Outlet = Callable[[object], None]
 
@@ -67,9 +63,6 @@ _MAX_CATCH_UP_STEPS = 5
 GC_YOUNG_EVERY = 50
 #: With ``manage_gc``: a full collection outside command mode every this many cycles.
 GC_FULL_EVERY = 5000
-#: A wall-clock reading between two perf_counter readings at most this far apart (ns)
-#: updates the offset between the clocks; a wider pair was split by a preemption.
-_CLOCK_PAIR_NS = 20_000
 #: Requests sent as a stream, one goal id for many: a newer one replaces one waiting for
 #: command mode; what each is called in a goal's reason.
 _STREAMED = {RequestKind.JOG_JOINTS: 'jog', RequestKind.JOG_CARTESIAN: 'jog',
@@ -85,6 +78,23 @@ def _reason_text(msr: MeasurementPacket) -> str:
     except ValueError:
         name = f'reason code {code}'
     return f'the KRC fell back to monitor mode ({name})'
+
+
+def _resumed(event: SeqEvent, msr: MeasurementPacket, q_sent: Sequence[float],
+             reach_s: float, v_max: Sequence[float]) -> bool:
+    """
+    Return True if the KRC goes on with our command-mode session after a silence.
+
+    Its counter (``event``) follows the last one and its command is ``q_sent``, the one we
+    sent last, or at most ``reach_s`` of motion beyond it (the KRC bridges a lost answer by
+    extrapolation).
+    """
+    if event is not SeqEvent.IN_ORDER and event is not SeqEvent.GAP:
+        return False
+    for krc, sent, v in zip(mirror_joint_position(msr), q_sent, v_max):
+        if not abs(krc - sent) <= v * reach_s + 1e-6:
+            return False
+    return True
 
 
 class ControlLoop:
@@ -118,20 +128,12 @@ class ControlLoop:
         self._request_t = 0.0
         self._q_sent: tuple[float, ...] = (0.0,) * N_JOINTS
         self._fault = ''
-        self._cycle = 0
         self._timeouts = 0
-        self._q_prev: tuple[float, ...] | None = None
-        self._qd: list[float] = [0.0] * N_JOINTS
-        self._last_rx_ns = 0
-        self._rx_period_s = 0.0
         self._lost_seen = 0
-        self._velocity_alpha = 0.0
+        self._snapshots = SnapshotMaker(config.velocity_cutoff_hz)
         self._armed: tuple[float, ...] | None = None
         #: A link timeout came in command mode: the executor brakes if the KRC resumes.
         self._suspended = False
-        # time.time_ns() - time.perf_counter_ns(): puts the endpoint's receive time on the
-        # wall clock for the snapshot's stamp.
-        self._wall_offset_ns = time.time_ns() - time.perf_counter_ns()
 
     # -- public, thread-safe -----------------------------------------------------------
     @property
@@ -238,7 +240,7 @@ class ControlLoop:
 
     def _collect_garbage(self) -> None:
         """Young generation now and then; everything only while the KRC is not commanded."""
-        cycle = self._cycle
+        cycle = self._snapshots.cycle
         if cycle % GC_FULL_EVERY == 0 and self._state is not LoopState.COMMAND:
             gc.collect()
         elif cycle % GC_YOUNG_EVERY == 0:
@@ -251,9 +253,7 @@ class ControlLoop:
         if dt != self._dt:
             # A new FRI cycle time only comes with a new friOpen: start over in monitor mode.
             self._dt = dt
-            # First-order low-pass of the joint velocity estimate at this cycle time.
-            self._velocity_alpha = 1.0 - math.exp(
-                -2.0 * math.pi * self.config.velocity_cutoff_hz * dt)
+            self._snapshots.set_cycle_time(dt)
             self._executor.set_cycle_time(dt)
 
     def _decide(self, msr: MeasurementPacket, steps: int,
@@ -277,7 +277,8 @@ class ControlLoop:
         if state is LoopState.WAITING:
             if self._suspended:
                 self._suspended = False
-                if not mirror and self._krc_resumed(msr, steps):
+                if not mirror and _resumed(self._endpoint.last_event, msr, self._q_sent,
+                                           self._dt * steps, self.config.limits.velocity):
                     # Still our session: brake on from the setpoint (see _on_link_timeout).
                     self._state = LoopState.COMMAND
                     if armed is not None:
@@ -321,10 +322,9 @@ class ControlLoop:
         """
         Fail the pending goal if it waited too long, in any state (FAULTED included).
 
-        A goal waits at most ``command_mode_timeout_s`` (then the request for command mode
-        is withdrawn); a jog only as long as its newest command is younger than its
-        dead-man time, so that it never starts from a command older than that. (A stream's
-        targets are positions: the newest is followed however old.)
+        A goal waits at most ``command_mode_timeout_s`` (then the request is withdrawn), a
+        jog only while its newest command is within its dead-man time. (A stream's targets
+        are positions: the newest is followed however old.)
         """
         goals = self._goals
         now = time.monotonic()
@@ -416,28 +416,12 @@ class ControlLoop:
         if self._inbox:
             self._drain_inbox()
 
-    def _krc_resumed(self, msr: MeasurementPacket, steps: int) -> bool:
-        """
-        Return True if the KRC goes on with our session after a silence.
-
-        Its counter follows the last one and its command is the one we sent last, or at
-        most ``steps`` cycles of motion beyond it (the KRC bridges a lost answer by
-        extrapolation).
-        """
-        if self._endpoint.last_event not in (SeqEvent.IN_ORDER, SeqEvent.GAP):
-            return False
-        reach = self._dt * steps
-        for krc, sent, v_max in zip(mirror_joint_position(msr), self._q_sent,
-                                    self.config.limits.velocity):
-            if not abs(krc - sent) <= v_max * reach + 1e-6:
-                return False
-        return True
-
     def _link_down_text(self) -> str:
         """Say why a motion request is refused while no measurement arrives."""
-        if not self._last_rx_ns:
+        last_rx_ns = self._snapshots.last_rx_ns
+        if not last_rx_ns:
             return 'refused: no measurement from the KRC yet (the FRI link is down)'
-        silent_s = (time.perf_counter_ns() - self._last_rx_ns) * 1e-9
+        silent_s = (time.perf_counter_ns() - last_rx_ns) * 1e-9
         return (f'refused: no measurement from the KRC for {silent_s:.1f} s '
                 '(the FRI link is down)')
 
@@ -507,74 +491,9 @@ class ControlLoop:
                            'command mode requested' if wanted else 'monitor mode requested')
 
     # -- after the answer ------------------------------------------------------------------
-    def _wall_offset(self) -> int:
-        """Return time.time_ns() - time.perf_counter_ns(), from a reading no preemption split."""
-        before = time.perf_counter_ns()
-        wall = time.time_ns()
-        after = time.perf_counter_ns()
-        if after - before < _CLOCK_PAIR_NS:
-            self._wall_offset_ns = wall - ((before + after) >> 1)
-        return self._wall_offset_ns
-
     def _publish(self, msr: MeasurementPacket, rx_ns: int, sent_ns: int) -> None:
         """Velocity estimate, FK of the measured joints and the snapshot (after sending)."""
-        q = msr.msr_jnt_pos
-        dt = self._dt
-        if self._last_rx_ns:
-            self._rx_period_s = (rx_ns - self._last_rx_ns) * 1e-9
-        self._last_rx_ns = rx_ns
-        q_prev = self._q_prev
-        if q_prev is not None:
-            alpha = self._velocity_alpha
-            qd = self._qd
-            for i in range(N_JOINTS):
-                qd[i] += alpha * ((q[i] - q_prev[i]) / dt - qd[i])
-        self._q_prev = q
-        flange = chain.flange_rows(q)
-        executor = self._executor
-        tool = executor.tool
-        tcp = flange if tool is None else compose_frames(flange, tool)
-        stats = self._endpoint.stats
-        self._cycle += 1
-        self._outlet(Snapshot(
-            cycle=self._cycle,
-            stamp_ns=rx_ns + self._wall_offset(),
-            state=self._state,
-            fri_state=wire_enum(FriState, msr.state),
-            quality=wire_enum(FriQuality, msr.quality),
-            control=msr.control,
-            power=msr.power,
-            drive_error=msr.error,
-            drive_warning=msr.warning,
-            krl_phase=msr.krl_int[handshake.PHASE_INDEX - 1],
-            krl_reason=msr.krl_int[handshake.REASON_INDEX - 1],
-            dt=dt,
-            q_msr=q,
-            qd_est=tuple(self._qd),
-            tau_msr=msr.msr_jnt_trq,
-            tau_ext=msr.est_ext_jnt_trq,
-            ft_ext=msr.est_ext_tcp_ft,
-            q_cmd=self._q_sent,
-            q_krc_cmd=mirror_joint_position(msr),
-            krc_tcp=msr.msr_cart_pos,
-            tcp=tcp,
-            tool=executor.tool_name,
-            answer_rate=msr.answer_rate,
-            latency=msr.latency,
-            jitter=msr.jitter,
-            miss_rate=msr.miss_rate,
-            miss_counter=msr.miss_counter,
-            rx_period_s=self._rx_period_s,
-            answer_time_s=(sent_ns - rx_ns) * 1e-9,
-            lost=stats.lost,
-            duplicates=stats.duplicates,
-            stale=stats.stale,
-            rejected=stats.rejected_total + stats.implausible,
-            foreign=stats.foreign,
-            timeouts=self._timeouts,
-            guard_trips=executor.guard_trips,
-            guard_rule=executor.guard_rule,
-            motion=executor.kind,
-            goal_id=self._goals.active,
-            override=executor.override,
-            fault=self._fault))
+        self._outlet(self._snapshots.make(
+            msr, rx_ns, sent_ns, state=self._state, q_cmd=self._q_sent,
+            stats=self._endpoint.stats, timeouts=self._timeouts, executor=self._executor,
+            goal_id=self._goals.active, fault=self._fault))

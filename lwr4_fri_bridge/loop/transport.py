@@ -245,6 +245,15 @@ class _Child:
         self.address = tuple(value)
         self.events.setblocking(False)
 
+    def send(self, request: Request) -> None:
+        """
+        Send one request: its pickle after its length (4 bytes, little-endian).
+
+        :raises OSError: the process's end of the socket is closed
+        """
+        data = pickle.dumps(request, pickle.HIGHEST_PROTOCOL)
+        self.requests.sendall(len(data).to_bytes(4, 'little') + data)
+
     def exit_text(self, timeout_s: float = 2.0) -> str:
         """Wait for the process to end; say how it ended."""
         try:
@@ -342,13 +351,12 @@ class ProcessTransport:
 
         :raises MotionError: no loop process runs (the text says how the last one ended)
         """
-        data = pickle.dumps(request, pickle.HIGHEST_PROTOCOL)
         with self._lock:
             child = self._child
             if child is None:
                 raise MotionError(self._failure)
             try:
-                child.requests.sendall(len(data).to_bytes(4, 'little') + data)
+                child.send(request)
             except OSError as err:
                 raise MotionError(child.exit_text(1.0)) from err
             if request.kind in _SETTINGS:
@@ -419,9 +427,11 @@ class ProcessTransport:
             if self._closing:
                 child.stop()
                 return None
-            for request in self._settings.values():
-                data = pickle.dumps(request, pickle.HIGHEST_PROTOCOL)
-                child.requests.sendall(len(data).to_bytes(4, 'little') + data)
+            try:
+                for request in self._settings.values():
+                    child.send(request)
+            except OSError:
+                pass  # it died already: serving it finds out and goes on from there
             self._child, self._pid, self._failure = child, child.process.pid, ''
             self._restarts += 1
         self.dispatch.tell(f'the control loop process {child.process.pid} took over on UDP '

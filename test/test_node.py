@@ -441,15 +441,15 @@ def test_stop_and_command_mode_services(bridge):
     assert bridge.outcome(stamp)['last_outcome'] == 'SUCCEEDED'
 
 
-def test_status_and_diagnostics_go_on_while_stop_waits_for_the_arm(tmp_path):
+def test_status_and_diagnostics_go_on_while_the_krc_is_silent(tmp_path):
     """
-    While ~/stop waits for the arm, motion_status and /diagnostics go on.
+    With the KRC silent, ~/stop answers, and motion_status and /diagnostics go on.
 
-    The simulated KRC is paused mid-motion: the loop hears nothing, so the stop cannot be
-    carried out and the service waits its full 5 s. Meanwhile the goal in flight fails on
-    the link timeout, and that must reach motion_status (20 Hz timer), and /diagnostics
-    (1 Hz) must keep coming and say that the link is lost, while the stop's callback is
-    still waiting.
+    The simulated KRC is paused mid-motion: the loop hears nothing, the goal in flight fails
+    on the link timeout and the loop brakes it from its last setpoint, so a stop sent then
+    is answered (the arm is no longer moving) instead of waiting for a KRC that is gone.
+    The failure must reach motion_status (20 Hz timer), and /diagnostics (1 Hz) must keep
+    coming and say that the link is lost.
     """
     log = tmp_path / 'node.log'
     b = Bridge(namespace='/paused_arm', node_log=log)
@@ -466,20 +466,19 @@ def test_status_and_diagnostics_go_on_while_stop_waits_for_the_arm(tmp_path):
         os.kill(b.sim.pid, signal.SIGSTOP)
         before = len(own_diagnostics())
         future = client.call_async(Trigger.Request())
-        waiting = []  # (motion_status, /diagnostics received) while the stop waits
+        waiting = []  # (motion_status, /diagnostics received) after the KRC went silent
 
-        def answered() -> bool:
-            if not future.done():
-                waiting.append((dict(b.status), own_diagnostics()[before:]))
-            return future.done()
-        assert b.spin_until(answered, 20.0), 'stop did not answer'
-        assert not future.result().success and 'pending' in future.result().message
+        def seen() -> bool:
+            waiting.append((dict(b.status), own_diagnostics()[before:]))
+            return future.done() and len(waiting[-1][1]) >= 2
+        assert b.spin_until(seen, 20.0), 'stop did not answer or no /diagnostics came'
+        result = future.result()
+        assert result.success and 'not moving' in result.message, result.message
         reported = [s for s, _ in waiting if s.get('last_goal_stamp_ns') == str(stamp)]
         assert reported and reported[0]['last_outcome'] == 'FAILED', waiting[-1]
         assert 'no measurement from the KRC' in reported[0]['last_reason']
         assert 'WAITING' in {s['state'] for s, _ in waiting}, waiting[-1][0]
         diagnostics = waiting[-1][1]
-        assert len(diagnostics) >= 2, 'no /diagnostics while stop waited'
         assert diagnostics[-1].level == DiagnosticStatus.ERROR, diagnostics[-1].message
         assert 'no measurement for' in diagnostics[-1].message
         lines = log.read_text().splitlines()

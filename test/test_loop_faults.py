@@ -137,6 +137,9 @@ def test_a_goal_sent_while_the_krc_is_silent_is_refused_and_never_runs_later(mak
     """Goals sent to a silent KRC are refused at once; the KRC that comes back runs none."""
     rig = make_rig(command_mode_timeout_s=1.0)
     c = rig.client
+    # The KRC grades a new link up over its first cycles; the short timeout of this test is
+    # for the silent KRC below, so the first goal waits until the link is good enough.
+    c.wait_for(lambda s: s.quality >= FriQuality.OK, 20.0)
     assert c.move_joints(_goal_from(c.latest(), {0: 5.0})).wait(20) is GoalStatus.SUCCEEDED
     snap = c.latest()
     rig.kill_sim()

@@ -235,7 +235,10 @@ def test_a_link_timeout_in_command_mode_brakes_jerk_limited_from_the_last_comman
     c.wait_for(lambda s: s.motion is MotionKind.JOINT and abs(s.qd_est[0]) > 1.0, 10.0)
     sim = rig.sims[-1]
     os.kill(sim.pid, signal.SIGSTOP)
-    time.sleep(0.15)
+    time.sleep(0.03)
+    stop = c.stop()  # answered while the KRC is silent: the brake waits for the KRC
+    assert stop.wait(1.0) is GoalStatus.SUCCEEDED and 'braked' in stop.reason, stop
+    time.sleep(0.05)
     os.kill(sim.pid, signal.SIGCONT)
     assert handle.wait(5.0) is GoalStatus.FAILED, handle
     assert 'no measurement from the KRC' in handle.reason

@@ -63,8 +63,9 @@ _MAX_CATCH_UP_STEPS = 5
 GC_YOUNG_EVERY = 50
 #: With ``manage_gc``: a full collection outside command mode every this many cycles.
 GC_FULL_EVERY = 5000
-#: Requests sent as a stream, one goal id for many: a newer one replaces one waiting for
-#: command mode; what each is called in a goal's reason.
+#: How a stop ends while the KRC is silent in command mode (the brake waits for the KRC).
+_BRAKE_PENDING = ' (the KRC is silent; it is braked from our last command if it answers again)'
+#: Requests sent as a stream (one goal id for many); what each is called in a reason.
 _STREAMED = {RequestKind.JOG_JOINTS: 'jog', RequestKind.JOG_CARTESIAN: 'jog',
              RequestKind.STREAM_JOINTS: 'stream'}
 
@@ -85,9 +86,8 @@ def _resumed(event: SeqEvent, msr: MeasurementPacket, q_sent: Sequence[float],
     """
     Return True if the KRC goes on with our command-mode session after a silence.
 
-    Its counter (``event``) follows the last one and its command is ``q_sent``, the one we
-    sent last, or at most ``reach_s`` of motion beyond it (the KRC bridges a lost answer by
-    extrapolation).
+    Its counter (``event``) follows the last one, its command is ``q_sent`` (our last) or at
+    most ``reach_s`` of motion beyond it (the KRC bridges a lost answer by extrapolation).
     """
     if event is not SeqEvent.IN_ORDER and event is not SeqEvent.GAP:
         return False
@@ -390,15 +390,13 @@ class ControlLoop:
         """
         No measurement for ``link_timeout_s``: the link is down; refuse what was posted.
 
-        In command mode the motion brakes instead of vanishing: the command prepared for
-        the next cycle (``_armed``, the next step of the motion) and the stop after it wait
-        for the KRC; :meth:`_decide` sends them if it resumes our session.
+        In command mode the motion brakes: the step prepared for the next cycle (``_armed``)
+        and the stop after it wait for the KRC; :meth:`_decide` sends them if it resumes.
         """
         self._endpoint.disarm()
         self._goals.flush()
         if self._state is not LoopState.WAITING:
-            # One lost link counts once: not the wait for a KRC that never spoke, nor each
-            # timeout of a long silence.
+            # Once per lost link: not the wait for a first KRC, nor each timeout of a silence.
             self._timeouts += 1
             reason = (f'no measurement from the KRC for '
                       f'{self.config.link_timeout_s * 1e3:.0f} ms')
@@ -465,7 +463,8 @@ class ControlLoop:
                 self._executor.start(request)
             elif kind is RequestKind.STOP:
                 goals.fail_pending('stopped')
-                goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving')
+                goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving' + (
+                    _BRAKE_PENDING if self._suspended else ''))
             elif self._state is LoopState.WAITING:
                 goals.report(request.goal_id, GoalStatus.FAILED, self._link_down_text())
             elif (kind in _STREAMED and goals.pending is not None

@@ -290,10 +290,10 @@ class RingReader:
         self._mask = self.slots - 1
         head = self._map.head()
         self._next = max(1, head - self.slots + 1) if from_oldest else head + 1
-        self._buffer = bytearray(self.slots * RECORD_SIZE + RECORD_SIZE)
+        self._buffer = bytearray(self.slots * RECORD_SIZE)
         whole = memoryview(self._buffer)
         self._records = [whole[i * RECORD_SIZE:(i + 1) * RECORD_SIZE]
-                         for i in range(self.slots + 1)]
+                         for i in range(self.slots)]
         self._whole = whole
         self.lost = 0
         self.torn = 0
@@ -351,8 +351,13 @@ class RingReader:
         return skipped
 
     def latest(self) -> Snapshot | None:
-        """Return the newest complete record as a Snapshot (None: none yet or all torn)."""
-        record = self._records[self.slots]
+        """
+        Return the newest complete record as a Snapshot (None: none yet, or torn 3 times).
+
+        Safe to call from several threads at once, and beside :meth:`read` (it copies
+        into a buffer of its own each call and changes no counter).
+        """
+        record = memoryview(bytearray(RECORD_SIZE))
         for _ in range(3):
             n = self._map.head()
             if n == 0:

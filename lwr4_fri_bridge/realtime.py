@@ -4,9 +4,11 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import gc
 import os
 import struct
+from typing import Iterable, Sequence
 
 #: The kernel's CPU latency (PM QoS) device: while a file descriptor holds a value written
 #: to it, no CPU enters an idle state that takes longer than that many us to leave.
@@ -43,6 +45,125 @@ def raise_priority(priority: int, nice: int = 0) -> str:
     except (AttributeError, OSError) as err:
         return f'normal priority: SCHED_FIFO {priority} not permitted ({err})'
     return f'SCHED_FIFO priority {priority}'
+
+
+#: From this many usable CPUs on, ``auto`` gives the loop process a CPU of its own.
+ISOLATE_FROM_CPUS = 4
+#: SCHED_FIFO priority of a loop process on a CPU of its own (above the interrupt threads
+#: of a PREEMPT_RT kernel, 50; the loop blocks on its socket, so it never starves them).
+ISOLATED_PRIORITY = 80
+#: The ways of placing the loop process (``auto`` picks one per machine).
+SCHEDULING_MODES = ('auto', 'isolated', 'shared')
+
+
+@dataclass(frozen=True)
+class LoopScheduling:
+    """
+    Where and how the loop process runs, and where the rest of the driver may run.
+
+    :param mode: ``isolated`` (the loop has a CPU to itself) or ``shared``
+    :param realtime_priority: SCHED_FIFO priority of the loop process, 0 for none
+    :param nice: its nice value when ``realtime_priority`` is 0
+    :param loop_cpus: the CPUs the loop process may use (empty: any)
+    :param other_cpus: the CPUs the rest of the driver (the node's threads) may use
+        (empty: leave them alone)
+    """
+
+    mode: str
+    realtime_priority: int
+    nice: int
+    loop_cpus: tuple[int, ...]
+    other_cpus: tuple[int, ...]
+
+    def describe(self) -> str:
+        """Return one line for the log."""
+        where = (f'on CPU {",".join(map(str, self.loop_cpus))}' if self.loop_cpus
+                 else 'on any CPU')
+        how = (f'SCHED_FIFO {self.realtime_priority}' if self.realtime_priority
+               else f'nice {self.nice}')
+        rest = (f', the rest on CPUs {",".join(map(str, self.other_cpus))}'
+                if self.other_cpus else '')
+        return f'{self.mode}: loop process {where} at {how}{rest}'
+
+
+def plan_loop_scheduling(mode: str = 'auto', *, cpus: Iterable[int] | None = None,
+                         realtime_priority: int = -1, nice: int = -20,
+                         loop_cpu: int = -1) -> LoopScheduling:
+    """
+    Choose the loop process's CPU and priority for this machine.
+
+    ``isolated``: the loop process alone on one CPU (``loop_cpu``, by default the last
+    usable one, which takes fewer interrupts than CPU 0) at SCHED_FIFO, everything else
+    of the driver on the other CPUs. ``shared``: no pinning, normal scheduling at ``nice``:
+    on a 2-vCPU VM whose host stalls a vCPU now and then, a nice -20 task is woken on
+    whichever CPU has room, while a SCHED_FIFO task waits for the CPU it last ran on
+    (measured: ``msg_docs/ros_interface.md``, "Scheduling"). ``auto``: ``isolated`` from
+    :data:`ISOLATE_FROM_CPUS` usable CPUs on, else ``shared``.
+
+    :param cpus: the usable CPUs (default: this process's affinity)
+    :param realtime_priority: SCHED_FIFO priority 1..99, 0 for none, -1 for the mode's
+        (:data:`ISOLATED_PRIORITY` isolated, none shared)
+    :param nice: nice value of the loop process without SCHED_FIFO
+    :param loop_cpu: the loop's CPU (-1: the mode's: the last usable one isolated, none
+        shared)
+    :raises ValueError: unknown mode, or a CPU that is not usable or leaves none for the rest
+    """
+    usable = sorted(os.sched_getaffinity(0) if cpus is None else cpus)
+    if mode not in SCHEDULING_MODES:
+        raise ValueError(f'loop scheduling {mode!r} is not one of {", ".join(SCHEDULING_MODES)}')
+    if not -1 <= realtime_priority <= 99:
+        raise ValueError(f'realtime priority {realtime_priority} is outside -1..99')
+    if loop_cpu >= 0 and loop_cpu not in usable:
+        raise ValueError(f'loop CPU {loop_cpu} is not one of the usable CPUs {usable}')
+    if mode == 'auto':
+        mode = 'isolated' if len(usable) >= ISOLATE_FROM_CPUS else 'shared'
+    if mode == 'shared':
+        return LoopScheduling(mode, max(0, realtime_priority), nice,
+                              (loop_cpu,) if loop_cpu >= 0 else (), ())
+    if len(usable) < 2:
+        raise ValueError(f'isolated loop scheduling needs 2 usable CPUs, there is {usable}')
+    cpu = usable[-1] if loop_cpu < 0 else loop_cpu
+    priority = ISOLATED_PRIORITY if realtime_priority < 0 else realtime_priority
+    return LoopScheduling(mode, priority, nice, (cpu,), tuple(c for c in usable if c != cpu))
+
+
+def pin_to_cpus(cpus: Sequence[int]) -> str:
+    """
+    Restrict this process (its calling thread and the threads it starts) to ``cpus``.
+
+    :return: a short description for the log (empty ``cpus``: nothing done)
+    """
+    if not cpus:
+        return 'any CPU'
+    try:
+        os.sched_setaffinity(0, cpus)
+    except (AttributeError, OSError) as err:
+        return f'any CPU: pinning to {list(cpus)} failed ({err})'
+    return f'CPU {",".join(map(str, cpus))}'
+
+
+def keep_threads_on(cpus: Sequence[int]) -> str:
+    """
+    Move every thread of this process to ``cpus`` (threads started later inherit it).
+
+    Used by the node to keep its executor, publisher and DDS threads off the loop's CPU.
+
+    :return: a short description for the log (empty ``cpus``: nothing done)
+    """
+    if not cpus:
+        return 'threads left on any CPU'
+    moved = 0
+    try:
+        tids = [int(tid) for tid in os.listdir('/proc/self/task')]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.sched_setaffinity(tid, cpus)
+            moved += 1
+        except (AttributeError, OSError):
+            pass  # a thread that ended meanwhile, or no permission
+    return f'{moved} threads kept on CPUs {",".join(map(str, cpus))}'
 
 
 def freeze_heap() -> None:

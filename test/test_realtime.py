@@ -1,6 +1,6 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
-"""The scheduling helpers: the CPU wake-up limit is held, reported and given back."""
+"""The scheduling helpers: wake-up limit, priority, and where the loop process runs."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ import subprocess
 import sys
 
 from lwr4_fri_bridge.loop.config import LoopConfig
-from lwr4_fri_bridge.realtime import CPU_LATENCY_DEVICE, CpuWakeLatency, raise_priority
+from lwr4_fri_bridge.realtime import (CPU_LATENCY_DEVICE, CpuWakeLatency, ISOLATED_PRIORITY,
+                                      keep_threads_on, pin_to_cpus, plan_loop_scheduling,
+                                      raise_priority)
 import pytest
 
 
@@ -66,3 +68,56 @@ def test_loop_config_refuses_a_nice_value_out_of_range():
     """The nice value must be -20..19."""
     with pytest.raises(ValueError, match='nice 20'):
         LoopConfig(nice=20)
+
+
+def test_auto_isolates_the_loop_from_four_cpus_and_shares_below():
+    """>= 4 CPUs: the last one for the loop at SCHED_FIFO, the rest for the node."""
+    big = plan_loop_scheduling('auto', cpus=range(8))
+    assert (big.mode, big.loop_cpus, big.other_cpus) == ('isolated', (7,), (0, 1, 2, 3, 4, 5, 6))
+    assert big.realtime_priority == ISOLATED_PRIORITY
+    assert big.describe() == ('isolated: loop process on CPU 7 at SCHED_FIFO 80, the rest '
+                              'on CPUs 0,1,2,3,4,5,6')
+    small = plan_loop_scheduling('auto', cpus=(0, 1))
+    assert (small.mode, small.realtime_priority, small.nice) == ('shared', 0, -20)
+    assert small.loop_cpus == small.other_cpus == ()
+    assert small.describe() == 'shared: loop process on any CPU at nice -20'
+
+
+def test_explicit_values_override_the_mode():
+    """A priority or CPU given is taken as it is; the mode only fills in the rest."""
+    plan = plan_loop_scheduling('isolated', cpus=(0, 1), realtime_priority=20, loop_cpu=0)
+    assert (plan.loop_cpus, plan.other_cpus, plan.realtime_priority) == ((0,), (1,), 20)
+    unprioritised = plan_loop_scheduling('isolated', cpus=(2, 3), realtime_priority=0)
+    assert unprioritised.realtime_priority == 0 and unprioritised.loop_cpus == (3,)
+    shared = plan_loop_scheduling('shared', cpus=range(8), realtime_priority=20, loop_cpu=3)
+    assert (shared.realtime_priority, shared.loop_cpus, shared.other_cpus) == (20, (3,), ())
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    ({'mode': 'fast'}, "'fast' is not one of auto, isolated, shared"),
+    ({'loop_cpu': 5}, 'loop CPU 5 is not one of the usable CPUs'),
+    ({'mode': 'isolated', 'cpus': (3,)}, 'needs 2 usable CPUs'),
+    ({'realtime_priority': 100}, 'outside -1..99'),
+])
+def test_impossible_scheduling_is_refused_with_the_reason(kwargs, match):
+    """Bad values are named; nothing is applied."""
+    kwargs.setdefault('cpus', (0, 1))
+    with pytest.raises(ValueError, match=match):
+        plan_loop_scheduling(**kwargs)
+
+
+def test_pinning_moves_this_process_and_its_threads():
+    """pin_to_cpus and keep_threads_on (checked in a child process with a second thread)."""
+    cpu = max(os.sched_getaffinity(0))
+    code = ('import os, threading, time\n'
+            'from lwr4_fri_bridge.realtime import keep_threads_on, pin_to_cpus\n'
+            'stop = threading.Event(); t = threading.Thread(target=stop.wait); t.start()\n'
+            f'print(keep_threads_on([{cpu}]))\n'
+            'print(sorted(os.sched_getaffinity(t.native_id)))\n'
+            f'print(pin_to_cpus([{cpu}]), sorted(os.sched_getaffinity(0)))\n'
+            'stop.set()\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, timeout=60).stdout.splitlines()
+    assert out[0] == f'2 threads kept on CPUs {cpu}'
+    assert out[1:] == [f'[{cpu}]', f'CPU {cpu} [{cpu}]']
+    assert pin_to_cpus(()) == 'any CPU' and keep_threads_on(()) == 'threads left on any CPU'

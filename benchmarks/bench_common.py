@@ -24,13 +24,17 @@ import json
 import os
 from pathlib import Path
 import socket
+import struct
 import subprocess
 import sys
+import threading
 import time
 
 from lwr4_fri_bridge import SIM_MODULE
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.loop.config import LoopConfig
+from lwr4_fri_bridge.loop.ring import RingReader
+from lwr4_fri_bridge.loop.ring_record import OFFSETS
 from lwr4_fri_bridge.realtime import CpuWakeLatency
 
 
@@ -108,6 +112,41 @@ def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1) -> dict:
     result = read_summary(sim, summary)
     result['cpu_percent'] = cpu.percent()
     return result
+
+
+class RingTap:
+    """
+    Collects one float field of every record of a loop's state ring, in a thread.
+
+    :param ring: the ring's name (``LoopClient.state_ring``)
+    :param field: a float field of :class:`~lwr4_fri_bridge.loop.messages.Snapshot`
+    """
+
+    def __init__(self, ring: str, field: str) -> None:
+        """Attach and start reading every 50 ms (the ring holds seconds)."""
+        self.values: list[float] = []
+        self._reader = RingReader(ring)
+        self._unpack = struct.Struct('<d').unpack_from
+        self._offset = OFFSETS[field]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.05):
+            self._take()
+
+    def _take(self) -> None:
+        self.values += [self._unpack(r, self._offset)[0] for r in self._reader.read()]
+
+    def close(self) -> list[float]:
+        """Stop, take what is left and return the values (lost records: ``lost``)."""
+        self._stop.set()
+        self._thread.join()
+        self._take()
+        self.lost = self._reader.lost
+        self._reader.close()
+        return self.values
 
 
 class CpuMeter:

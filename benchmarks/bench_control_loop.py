@@ -25,7 +25,7 @@ import time
 
 from bench_common import (add_loop_scheduling_options, add_wake_latency_option, CpuMeter,
                           echo_floor, HEADER, hold_wake_latency, percentiles, ratios, read_summary,
-                          row, start_simulator)
+                          RingTap, row, start_simulator)
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
@@ -69,8 +69,7 @@ def loop_run(seconds: float, summary: Path, transport: str, priority: int, nice:
                         nice=nice, cpu_wake_latency_us=wake_us)
     client = (LoopClient.in_process(config) if transport == 'process'
               else LoopClient.in_thread(config))
-    answer_s: list[float] = []
-    client.add_listener(lambda s: answer_s.append(s.answer_time_s))
+    answers = RingTap(client.state_ring, 'answer_time_s')
     sim = start_simulator(client.address[1], seconds, summary)
     sim_end = time.monotonic() + seconds
     client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)
@@ -84,6 +83,7 @@ def loop_run(seconds: float, summary: Path, transport: str, priority: int, nice:
     driver.join()
     result = read_summary(sim, summary)
     result['cpu_percent'] = cpu.percent()
+    answer_s = answers.close()
     client.close()
     return result, percentiles([a * 1e6 for a in answer_s[200:]]), counts
 

@@ -51,3 +51,6 @@
     loop_realtime_priority: 0       # SCHED_FIFO priority; 0: normal scheduling at loop_nice
     loop_nice: -20
     loop_cpu_wake_latency_us: 0     # 0: idle CPUs poll; -1: leave the idle states alone
+    # The state ring in /dev/shm the loop writes every cycle into (the node names it in its
+    # read-only parameter state_ring): 4096 cycles = 4.1 s at 1 kHz before a reader loses any.
+    state_ring_slots: 4096

@@ -8,11 +8,11 @@ import random
 import time
 
 from builtin_interfaces.msg import Time
+from cycle_messages import node_messages
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from lwr4_fri_bridge.loop.ring import RingReader, RingWriter, StateRing
 from lwr4_fri_bridge.ros.cdr import (JointStateTemplate, PoseStampedTemplate,
                                      WrenchStampedTemplate)
-from lwr4_fri_bridge.ros.conversions import fill_pose, fill_wrench, new_joint_state
 from lwr4_fri_bridge.ros.cycle_topics import CYCLE_TOPICS, CycleSerializer
 import numpy as np
 import pytest
@@ -126,32 +126,6 @@ def test_wrong_counts_are_refused():
         JointStateTemplate(JOINT_NAMES, ('torque',))
 
 
-def _node_messages(snap) -> dict:
-    """Return the messages today's node builds for a snapshot, field by field."""
-    stamp = _stamp(snap.stamp_ns)
-    msgs = {}
-    for key, fields in (('joint_states', {'position': snap.q_msr, 'velocity': snap.qd_est,
-                                          'effort': snap.tau_msr}),
-                        ('commanded_joint_states', {'position': snap.q_cmd}),
-                        ('krc_commanded_joint_states', {'position': snap.q_krc_cmd}),
-                        ('external_joint_torques', {'effort': snap.tau_ext})):
-        msg = new_joint_state(JOINT_NAMES)
-        msg.header.stamp = stamp
-        for name, values in fields.items():
-            setattr(msg, name, values)
-        msgs[key] = msg
-    for key, rows in (('tcp_pose', snap.tcp), ('krc_tcp_pose', snap.krc_tcp)):
-        msg = PoseStamped()
-        msg.header.stamp, msg.header.frame_id = stamp, FRAME_ID
-        fill_pose(msg.pose, rows)
-        msgs[key] = msg
-    msg = WrenchStamped()
-    msg.header.stamp, msg.header.frame_id = stamp, FRAME_ID
-    fill_wrench(msg, snap.ft_ext)
-    msgs['external_wrench'] = msg
-    return msgs
-
-
 def test_each_cycle_topic_from_a_ring_record_is_the_message_the_node_builds():
     serializer = CycleSerializer(JOINT_NAMES, FRAME_ID)
     assert set(serializer.serializers) == {t.key for t in CYCLE_TOPICS}
@@ -163,7 +137,7 @@ def test_each_cycle_topic_from_a_ring_record_is_the_message_the_node_builds():
         records = reader.read()
         assert len(records) == len(snaps)
         for record, snap in zip(records, snaps):
-            for key, msg in _node_messages(snap).items():
+            for key, msg in node_messages(snap, JOINT_NAMES, FRAME_ID).items():
                 ours = serializer.serializers[key](record)
                 assert len(ours) <= len(serialize_message(msg))
                 assert deserialize_message(ours, type(msg)) == msg, key

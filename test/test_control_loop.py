@@ -6,19 +6,23 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import os
 from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
 
-from lwr4_fri_bridge.errors import EndpointError, JointLimitError, KinematicsError, MotionError
+from lwr4_fri_bridge.errors import (EndpointError, JointLimitError, KinematicsError,
+                                    MotionError, StateRingError)
 from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.kinematics.pose import quaternion_from_matrix
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, MotionKind
+from lwr4_fri_bridge.loop.ring import ring_directory, ring_path, RingReader, StateRing
+from lwr4_fri_bridge.loop.ring_record import decode
 from lwr4_fri_bridge.loop.transport import PROCESS_MODULE
 from lwr4_fri_bridge.motion import MotionLimits, stream_violations
 import numpy as np
@@ -36,9 +40,9 @@ class Rig:
     """A control loop (thread or process transport) driving a simulator process."""
 
     def __init__(self, tmp: Path, sim_args: tuple[str, ...] = (), transport: str = 'process',
-                 cycle_ms: int = CYCLE_MS) -> None:
+                 cycle_ms: int = CYCLE_MS, state_ring: str = '') -> None:
         """Start the loop on an ephemeral port and the simulator aimed at it."""
-        config = LoopConfig(bind_address='127.0.0.1', port=0)
+        config = LoopConfig(bind_address='127.0.0.1', port=0, state_ring=state_ring)
         self.client = (LoopClient.in_thread(config) if transport == 'thread'
                        else LoopClient.in_process(config))
         self.record = tmp / 'record.npz'
@@ -380,12 +384,57 @@ def test_thread_transport_runs_the_same_motions(tmp_path):
     assert_within_limits(rec)
 
 
+@pytest.mark.parametrize('transport', ['process', 'thread'])
+def test_every_cycle_is_in_the_state_ring_and_latest_is_its_newest(tmp_path, transport):
+    """Both transports write each cycle's snapshot into their own ring, removed on close."""
+    rig = Rig(tmp_path, transport=transport)
+    reader = RingReader(rig.client.state_ring, from_oldest=True)
+    path = ring_path(rig.client.state_ring)
+    try:
+        snaps = []
+        for _ in range(20):
+            snaps += [decode(record) for record in reader.read()]
+            time.sleep(0.05)
+        latest = rig.client.latest()
+        cycles = [s.cycle for s in snaps]
+        assert cycles == list(range(1, len(cycles) + 1)) and len(cycles) > 100
+        assert reader.lost == 0 and latest.cycle >= cycles[-1]
+        assert snaps[-1].state is LoopState.MONITOR and latest.stamp_ns >= snaps[-1].stamp_ns
+        assert os.path.exists(path)
+    finally:
+        reader.close()
+        rig.close()
+    assert not os.path.exists(path)
+
+
+def test_a_ring_made_by_the_caller_is_written_and_left_to_it(tmp_path):
+    """A named ring (the node's, with its metadata) is the one written; the loop keeps it."""
+    with StateRing(slots=64, metadata={'made by': 'the test'}) as ring:
+        rig = Rig(tmp_path, state_ring=ring.name)
+        try:
+            assert rig.client.state_ring == ring.name
+            reader = RingReader(ring.name)
+            assert reader.metadata == {'made by': 'the test'}
+            assert reader.head > 0 and reader.latest().state is LoopState.MONITOR
+            reader.close()
+        finally:
+            rig.close()
+        assert os.path.exists(ring.path)
+    with pytest.raises(StateRingError, match='is the node running'):
+        LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0,
+                                         state_ring=ring.name))
+
+
 def test_the_loop_process_starts_and_reports_a_port_it_cannot_bind():
     """``python -m PROCESS_MODULE`` runs the loop; its bind error comes back as EndpointError."""
     assert importlib.util.find_spec(PROCESS_MODULE) is not None
     taken = FriEndpoint('127.0.0.1', 0)
+    before = set(os.listdir(ring_directory()))
     try:
         with pytest.raises(EndpointError, match='cannot bind UDP 127.0.0.1:'):
             LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=taken.address[1]))
     finally:
         taken.close()
+    ours = f'lwr4_fri_state.{os.getpid()}.'
+    assert not {n for n in set(os.listdir(ring_directory())) - before
+                if n.startswith(ours)}, 'the ring of the failed start was left behind'

@@ -10,8 +10,9 @@ import re
 from lwr4_fri_bridge.errors import ConfigError
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.motion import MotionLimits
-from lwr4_fri_bridge.ros.parameters import (declare_parameters, DEFAULT_JOINT_NAMES,
-                                            PARAMETERS, read_startup, RUN_TIME_PARAMETERS)
+from lwr4_fri_bridge.ros.parameters import (declare_parameters, declare_state_ring,
+                                            DEFAULT_JOINT_NAMES, PARAMETERS, read_startup,
+                                            RUN_TIME_PARAMETERS)
 import pytest
 import rclpy
 from rclpy.node import Node
@@ -49,7 +50,10 @@ def test_the_table_declares_each_parameter_once_read_only_unless_run_time(make_n
     assert RUN_TIME_PARAMETERS == {'speed_override', 'active_tool', 'max_joint_velocity',
                                    'max_joint_acceleration', 'max_joint_jerk',
                                    'max_cartesian_speed'}
-    node = make_node()
+    node = make_node(state_ring='not this one')
+    assert not node.has_parameter('state_ring')  # the node declares it with its ring's name
+    declare_state_ring(node, 'lwr4_fri_state.1.0')
+    assert node.get_parameter('state_ring').value == 'lwr4_fri_state.1.0'
     for spec in PARAMETERS:
         descriptor = node.describe_parameter(spec.name)
         assert descriptor.read_only is not spec.run_time, spec.name
@@ -68,6 +72,7 @@ def test_defaults_give_the_loop_its_own_defaults(make_node):
     for name in ('link_timeout_s', 'command_mode_timeout_s', 'jog_timeout_s',
                  'realtime_priority', 'nice', 'cpu_wake_latency_us'):
         assert getattr(start.loop, name) == getattr(defaults, name), name
+    assert start.ring_slots == 4096 and start.loop.state_ring == ''
     assert start.loop.tools['flange'] is None and start.loop.active_tool == 'flange'
     assert start.loop.tools['tool1'] == (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
                                          0.0, 0.0, 1.0, 0.1)
@@ -88,6 +93,7 @@ def test_a_further_tool_is_declared_and_read(make_node):
     ({'joint_names': ['a', 'b', 'c', 'd', 'e', 'f', 'a']}, 'joint_names needs 7 distinct'),
     ({'tool_names': ['flange', 'gripper']}, 'tools.gripper is not set'),
     ({'active_tool': 'hammer'}, 'hammer'),
+    ({'state_ring_slots': 1000}, 'state_ring_slots 1000 must be a power of two'),
 ])
 def test_invalid_startup_values_raise_config_error_naming_them(make_node, overrides, match):
     """A bad read-only value stops the node at start with the parameter's name."""
@@ -125,7 +131,7 @@ def test_the_shipped_params_file_sets_every_parameter_to_its_default():
         every_node = {'use_sim_time', 'start_type_description_service'}
         declared = set(node.get_parameters_by_prefix('')) - every_node
         assert set(in_file) == declared
-        for spec in PARAMETERS:
+        for spec in (s for s in PARAMETERS if not s.set_by_node):
             value = node.get_parameter(spec.name).value
             assert in_file[spec.name] == spec.default, spec.name
             assert (list(value) if isinstance(spec.default, list) else value) == spec.default

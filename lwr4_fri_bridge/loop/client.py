@@ -13,12 +13,14 @@ until it ends (released, stopped, superseded, cut by a fallback); the next comma
 new one. Callers never touch the socket.
 
 Requests travel over a transport (:mod:`lwr4_fri_bridge.loop.transport`): the loop in a
-thread of this process or in a child process. Listeners registered with
-:meth:`LoopClient.add_listener` get every snapshot in the transport's dispatcher thread,
-in order. A loop process that dies is started again (:class:`ProcessTransport`):
-:attr:`LoopClient.loop_alive`, :attr:`LoopClient.loop_failure` and the loop listeners
-(:meth:`LoopClient.add_loop_listener`) say so; while no loop runs, every call that posts a
-request raises :class:`~lwr4_fri_bridge.errors.MotionError` with the cause.
+thread of this process or in a child process. Every cycle's snapshot is in the loop's
+state ring (:attr:`LoopClient.state_ring`): :meth:`LoopClient.latest` is the newest, and a
+:class:`~lwr4_fri_bridge.loop.ring.RingReader` of that ring gets every one, in order,
+without ever holding up the loop. A loop process that dies is started again
+(:class:`ProcessTransport`), writing on into the same ring: :attr:`LoopClient.loop_alive`,
+:attr:`LoopClient.loop_failure` and the loop listeners (:meth:`LoopClient.add_loop_listener`)
+say so; while no loop runs, every call that posts a request raises
+:class:`~lwr4_fri_bridge.errors.MotionError` with the cause.
 """
 
 from __future__ import annotations
@@ -35,8 +37,8 @@ from lwr4_fri_bridge.kinematics.frames import Frame12, frame_from_matrix, matrix
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Request, RequestKind, Snapshot
-from lwr4_fri_bridge.loop.transport import (Listener, LoopListener, ProcessTransport,
-                                            ThreadTransport, Transport)
+from lwr4_fri_bridge.loop.transport import (LoopListener, ProcessTransport, ThreadTransport,
+                                            Transport)
 from lwr4_fri_bridge.motion import cartesian_step_path, MotionLimits, plan_linear_path, Setpoint
 from lwr4_fri_bridge.motion.common import check_within
 from lwr4_fri_bridge.motion.trajectory import plan_trajectory
@@ -111,13 +113,14 @@ class LoopClient:
         """Call ``listener(text)`` when the loop process dies or a new one takes over."""
         self._transport.dispatch.loop_listeners.append(listener)
 
-    def latest(self) -> Snapshot | None:
-        """Return the newest snapshot (None before the first measurement)."""
-        return self._transport.dispatch.latest
+    @property
+    def state_ring(self) -> str:
+        """Return the name of the state ring the loop writes every cycle's snapshot into."""
+        return self._transport.feed.name
 
-    def add_listener(self, listener: Listener) -> None:
-        """Call ``listener(snapshot)`` for every snapshot, in the dispatcher thread."""
-        self._transport.dispatch.listeners.append(listener)
+    def latest(self) -> Snapshot | None:
+        """Return the newest snapshot (None before the first measurement); any thread."""
+        return self._transport.feed.latest()
 
     def wait_for(self, predicate: Callable[[Snapshot], bool], timeout_s: float) -> Snapshot:
         """

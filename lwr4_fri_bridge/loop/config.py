@@ -47,6 +47,10 @@ class LoopConfig:
         outside command mode. A full collection over a LIN's tables takes milliseconds,
         longer than a cycle. Set by the loop process, which owns its interpreter; a thread
         loop leaves the GC alone.
+    :param state_ring: name of the state ring (:mod:`lwr4_fri_bridge.loop.ring`) the loop
+        writes every cycle's snapshot into, created by the caller (the node, with the
+        metadata its readers need); empty: the transport creates one of its own and
+        removes it when it closes
     """
 
     bind_address: str = '0.0.0.0'
@@ -66,6 +70,7 @@ class LoopConfig:
     cpu_wake_latency_us: int = 0
     early_answer: bool = True
     manage_gc: bool = False
+    state_ring: str = ''
 
     def __post_init__(self) -> None:
         """Reject settings the loop cannot run with."""

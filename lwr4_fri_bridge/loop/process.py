@@ -5,14 +5,16 @@ The control loop in a process of its own (``python -m lwr4_fri_bridge.loop.proce
 
 Started by :class:`~lwr4_fri_bridge.loop.transport.ProcessTransport` with two inherited Unix
 sockets (their file descriptors are the arguments) and the pickled :class:`LoopConfig` on
-standard input. The first event it sends is ``('ready', address)`` or ``('error', text)``.
-Snapshots that do not fit the socket buffer are dropped (latest-value semantics); goal
-updates are kept and sent as soon as there is room. The process ends when the request
-socket closes (its parent is gone) or on a SHUTDOWN request. It ignores SIGINT: a Ctrl-C
-in a terminal reaches the whole process group, and the parent, not the signal, ends the
-loop (after stopping the arm), so the child neither dies first nor prints a traceback. (The
-transport starts it in a process group of its own, so a terminal's Ctrl-C does not even
-reach it, also not while it is still importing.)
+standard input. Every cycle's snapshot goes into the state ring named by
+``LoopConfig.state_ring`` (:class:`~lwr4_fri_bridge.loop.ring.RingWriter`: no lock, no
+wait, nothing pickled); the event socket carries only the first event, ``('ready',
+address)`` or ``('error', text)``, and the goal updates, which are kept and sent as soon as
+there is room. The process ends when the request socket closes (its parent is gone) or on
+a SHUTDOWN request. It ignores SIGINT: a Ctrl-C in a terminal reaches the whole process
+group, and the parent, not the signal, ends the loop (after stopping the arm), so the
+child neither dies first nor prints a traceback. (The transport starts it in a process
+group of its own, so a terminal's Ctrl-C does not even reach it, also not while it is
+still importing.)
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.control import ControlLoop
 from lwr4_fri_bridge.loop.messages import Request, RequestKind, Snapshot
+from lwr4_fri_bridge.loop.ring import RingWriter
 from lwr4_fri_bridge.realtime import CpuWakeLatency, freeze_heap, raise_priority
 
 
@@ -40,24 +43,31 @@ def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket
     :param config: the loop's settings
     :param requests: stream socket with pickled :class:`Request` objects, each after its
         length (4 bytes, little-endian)
-    :param events: non-blocking DGRAM socket for pickled snapshots and goal updates
+    :param events: DGRAM socket for the pickled goal updates (made non-blocking)
     """
     backlog: deque[bytes] = deque()
     dumps = pickle.dumps
+    try:
+        writer = RingWriter(config.state_ring)
+    except BridgeError as err:
+        events.send(pickle.dumps(('error', str(err))))
+        return
+    write = writer.write
 
     def outlet(event: object) -> None:
+        if type(event) is Snapshot:
+            write(event)
+            return
         data = dumps(event, pickle.HIGHEST_PROTOCOL)
         if backlog:
             _flush(events, backlog)
             if backlog:  # keep goal updates in order behind the ones still waiting
-                if type(event) is not Snapshot:
-                    backlog.append(data)
+                backlog.append(data)
                 return
         try:
             events.send(data)
         except BlockingIOError:
-            if type(event) is not Snapshot:
-                backlog.append(data)   # goal updates must arrive; snapshots may be dropped
+            backlog.append(data)   # goal updates must arrive
         except OSError:
             pass
 
@@ -67,6 +77,7 @@ def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket
     except BridgeError as err:
         events.setblocking(True)
         events.send(pickle.dumps(('error', str(err))))
+        writer.close()
         return
     events.setblocking(True)
     events.send(pickle.dumps(('ready', loop.address)))
@@ -90,6 +101,7 @@ def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket
     freeze_heap()
     loop.run()
     loop.stop()
+    writer.close()
 
 
 def _flush(sock: socket.socket, backlog: deque[bytes]) -> None:

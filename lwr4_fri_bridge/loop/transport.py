@@ -1,18 +1,20 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
 """
-How requests reach a running control loop and its events come back: the two transports.
+How requests reach a running control loop and its results come back: the two transports.
 
 * :class:`ThreadTransport` runs the :class:`~lwr4_fri_bridge.loop.control.ControlLoop` in a
   thread of this process;
 * :class:`ProcessTransport` runs it in a child process of its own
   (``python -m`` :data:`PROCESS_MODULE`), so that the interpreter lock of this process (ROS
-  callbacks, publishing at 1 kHz) never delays an answer to the KRC. Events come back over
-  a non-blocking Unix datagram socket: the loop drops a snapshot rather than wait, and keeps
-  goal updates until they are sent.
+  callbacks, publishing at 1 kHz) never delays an answer to the KRC.
 
-Both hand every event to a :class:`Dispatch` in a dispatcher thread of this process: it
-keeps the latest snapshot, calls the listeners in order and updates the goal handles.
+Both hand the loop's output on the same two ways. Every cycle's :class:`Snapshot` goes into
+a shared-memory state ring (:mod:`lwr4_fri_bridge.loop.ring`; :class:`StateFeed` holds it
+on this side): the loop never waits for a reader, any number of readers (the node's
+publisher, ``lwr4_record``) copy every record, and :meth:`StateFeed.latest` is the newest.
+Goal updates come back as events (a deque, or a Unix datagram socket from the process,
+kept until sent) to a :class:`Dispatch` in a dispatcher thread, which updates the handles.
 
 A loop process that dies (``kill -9``, a crash) is noticed at once (its end of the request
 socket closes): the running goals fail with its exit status, the latest snapshot is
@@ -38,14 +40,14 @@ import threading
 import time
 from typing import Callable, Protocol
 
-from lwr4_fri_bridge.errors import EndpointError, MotionError
+from lwr4_fri_bridge.errors import EndpointError, MotionError, StateRingError
 from lwr4_fri_bridge.loop import process
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.control import ControlLoop
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import GoalStatus, GoalUpdate, Request, RequestKind, Snapshot
+from lwr4_fri_bridge.loop.ring import RingReader, RingWriter, StateRing
 
-Listener = Callable[[Snapshot], None]
 #: Told what happened when the loop process dies or is started again (a line of text).
 LoopListener = Callable[[str], None]
 
@@ -64,23 +66,66 @@ RESTART_WINDOW_S = 60.0
 _SETTINGS = (RequestKind.SET_OVERRIDE, RequestKind.SET_TOOL, RequestKind.SET_LIMITS)
 
 
+class StateFeed:
+    """
+    This side of the state ring: the ring itself when the transport made it, and a reader.
+
+    :param config: the loop's settings; with ``state_ring`` empty a ring is created here
+        (no metadata) and removed on :meth:`close`, else the named ring is used as it is
+    :raises StateRingError: the ring cannot be created or opened
+    """
+
+    def __init__(self, config: LoopConfig) -> None:
+        """Create or attach the ring; :attr:`config` names it for the loop."""
+        self._owned = None if config.state_ring else StateRing()
+        name = config.state_ring or self._owned.name
+        try:
+            self._reader = RingReader(name)
+        except StateRingError:
+            self.close()
+            raise
+        #: The loop's settings with ``state_ring`` set.
+        self.config = replace(config, state_ring=name)
+        self.name = name
+        self._open = True
+        self._forgotten = 0
+
+    def latest(self) -> Snapshot | None:
+        """Return the newest snapshot (None before the first, after :meth:`forget`, closed)."""
+        if not self._open:
+            return None
+        try:
+            if self._reader.head <= self._forgotten:
+                return None
+            return self._reader.latest()
+        except ValueError:  # closed by another thread meanwhile
+            return None
+
+    def forget(self) -> None:
+        """Let :meth:`latest` be None until the loop writes its next record (a new loop)."""
+        self._forgotten = self._reader.head
+
+    def close(self) -> None:
+        """Unmap the ring and remove it if it was made here; never raises."""
+        self._open = False
+        reader = getattr(self, '_reader', None)
+        if reader is not None:
+            reader.close()
+        if self._owned is not None:
+            self._owned.close()
+
+
 class Dispatch:
-    """Shared event handling of both transports: handles, latest snapshot, listeners."""
+    """Shared goal-update handling of both transports: the open goals, the loop listeners."""
 
     def __init__(self) -> None:
-        """Start with no snapshot, no handle and no listener."""
-        self.latest: Snapshot | None = None
+        """Start with no handle and no listener."""
         self.handles: dict[int, MotionHandle] = {}
-        self.listeners: list[Listener] = []
         self.loop_listeners: list[LoopListener] = []
 
     def apply(self, event: object) -> None:
-        """Take one event of the loop: a :class:`Snapshot` or a :class:`GoalUpdate`."""
-        if type(event) is Snapshot:
-            self.latest = event
-            for listener in self.listeners:
-                listener(event)
-        elif type(event) is GoalUpdate:
+        """Take one event of the loop: a :class:`GoalUpdate` (anything else is ignored)."""
+        if type(event) is GoalUpdate:
             handle = self.handles.get(event.goal_id)
             if handle is not None:
                 handle.update(event.status, event.reason)
@@ -103,6 +148,7 @@ class Transport(Protocol):
     """What :class:`~lwr4_fri_bridge.loop.client.LoopClient` needs of a transport."""
 
     dispatch: Dispatch
+    feed: StateFeed
 
     @property
     def address(self) -> tuple[str, int]:
@@ -144,11 +190,29 @@ class ThreadTransport:
 
     def __init__(self, config: LoopConfig) -> None:
         """Bind the FRI socket and start the loop and the dispatcher threads."""
+        self.dispatch = Dispatch()
+        self.feed = StateFeed(config)
+        try:
+            self._writer = RingWriter(self.feed.name)
+        except StateRingError:
+            self.feed.close()
+            raise
+        self._events: deque[object] = deque()
+        write, updates = self._writer.write, self._events.append
+
+        def outlet(event: object) -> None:
+            if type(event) is Snapshot:
+                write(event)
+            else:
+                updates(event)
+        try:
+            self._loop = ControlLoop(self.feed.config, outlet)
+        except BaseException:
+            self._writer.close()
+            self.feed.close()
+            raise
         self._switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(min(self._switch_interval, THREAD_SWITCH_INTERVAL_S))
-        self.dispatch = Dispatch()
-        self._events: deque[object] = deque()
-        self._loop = ControlLoop(config, self._events.append)
         self._running = True
         self._loop.start()
         self._thread = threading.Thread(target=self._pump, name='lwr4_dispatch', daemon=True)
@@ -201,6 +265,8 @@ class ThreadTransport:
         self._thread.join(2.0)
         while self._events:
             self.dispatch.apply(self._events.popleft())
+        self._writer.close()
+        self.feed.close()
         sys.setswitchinterval(self._switch_interval)
 
 
@@ -215,7 +281,6 @@ class _Child:
         """
         req_parent, req_child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         evt_parent, evt_child = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
-        evt_parent.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         fds = (req_child.fileno(), evt_child.fileno())
         # A fresh interpreter (not multiprocessing): nothing of this process is re-imported.
         # A process group of its own: a terminal's Ctrl-C (SIGINT to the foreground group)
@@ -297,6 +362,7 @@ class ProcessTransport:
     :param max_restarts: deaths within :data:`RESTART_WINDOW_S` after which the loop
         process is not started again (0: never restart)
     :raises EndpointError: the loop process could not bind or did not start in time
+    :raises StateRingError: the state ring cannot be created or opened
     """
 
     def __init__(self, config: LoopConfig, *, start_timeout_s: float = 20.0,
@@ -305,7 +371,8 @@ class ProcessTransport:
         if max_restarts < 0:
             raise ValueError(f'max_restarts must not be negative, got {max_restarts}')
         self.dispatch = Dispatch()
-        self._config = config
+        self.feed = StateFeed(config)
+        config = self._config = self.feed.config
         self._start_timeout_s = start_timeout_s
         self._max_restarts = max_restarts
         self._lock = threading.Lock()
@@ -314,7 +381,11 @@ class ProcessTransport:
         self._closing = False
         self._restarts = 0
         self._failure = ''
-        self._child: _Child | None = _Child(config, start_timeout_s)
+        try:
+            self._child: _Child | None = _Child(config, start_timeout_s)
+        except BaseException:
+            self.feed.close()
+            raise
         self._address = self._child.address
         self._pid = self._child.process.pid
         self._thread = threading.Thread(target=self._pump, name='lwr4_dispatch', daemon=True)
@@ -412,7 +483,7 @@ class ProcessTransport:
                                     f'{RESTART_WINDOW_S:g} s, {self._max_restarts} restarts '
                                     'allowed)')
         dead.stop()
-        self.dispatch.latest = None  # it described a session that is over
+        self.feed.forget()  # its newest record described a session that is over
         self.dispatch.fail_all(text)
         self.dispatch.tell(self._failure)
         if not restart:
@@ -449,3 +520,4 @@ class ProcessTransport:
             child.stop()
         if self._thread is not threading.current_thread():
             self._thread.join(5.0)
+        self.feed.close()

@@ -1,12 +1,14 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The node's two status messages, as pure functions of a :class:`Snapshot` and the goals.
+The node's status messages, as pure functions of a :class:`Snapshot`, the goals, the counts.
 
 :func:`link_status` is the ``<node>: FRI link`` entry of ``/diagnostics``,
-:func:`motion_status` the ``~/motion_status`` message (see ``msg_docs/ros_interface.md``
-for every key). ``<node>`` is the node's name with its namespace (``left/lwr4_fri_bridge``),
-so that two arms side by side are told apart on the one ``/diagnostics`` topic.
+:func:`publishing_status` its ``<node>: publishing`` entry (what the per-cycle publisher
+did, and what it lost), :func:`motion_status` the ``~/motion_status``
+message (see ``msg_docs/ros_interface.md`` for every key). ``<node>`` is the node's name
+with its namespace (``left/lwr4_fri_bridge``), so that two arms side by side are told
+apart on the one ``/diagnostics`` topic.
 
 The loop sends a snapshot for each measurement and none while the KRC is silent, so a
 snapshot older than :data:`STALE_AFTER_S` means the link is lost: both messages then say
@@ -20,6 +22,7 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
 from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState
+from lwr4_fri_bridge.ros.cycle_publisher import PublishCounts
 from lwr4_fri_bridge.ros.goal_status import GoalReport
 
 HARDWARE_ID = 'lwr4'
@@ -56,6 +59,40 @@ def link_status(snap: Snapshot | None, *, now_ns: int,
     else:
         status.level, status.message = _link_level(snap)
     status.values = [KeyValue(key=k, value=str(v)) for k, v in _link_values(snap)]
+    return status
+
+
+def publishing_status(counts: PublishCounts, *, node: str = DEFAULT_NODE) -> DiagnosticStatus:
+    """
+    Return the ``<node>: publishing`` diagnostic status: every loss counted, none hidden.
+
+    WARN once any cycle was lost between the loop and the publisher or a publish failed;
+    else OK.
+
+    :param counts: the per-cycle publisher's counters
+    :param node: the node's name with its namespace, no leading slash
+    """
+    status = DiagnosticStatus(name=f'{node}: publishing', hardware_id=HARDWARE_ID)
+    problems = []
+    if counts.lost:
+        problems.append(f'{counts.lost} cycles lost between the loop and the publisher')
+    if counts.failures:
+        problems.append(f'{counts.failures} publishes failed ({counts.last_failure})')
+    if problems:
+        status.level, status.message = DiagnosticStatus.WARN, '; '.join(problems)
+    elif counts.subscribed:
+        status.level = DiagnosticStatus.OK
+        status.message = f'every cycle published on {len(counts.subscribed)} topics'
+    else:
+        status.level, status.message = DiagnosticStatus.OK, 'no subscriber: nothing published'
+    values = [('cycles read', counts.records), ('cycles with no subscriber', counts.skipped),
+              ('cycles lost in the hand-off', counts.lost), ('of which torn', counts.torn),
+              ('publish failures', counts.failures),
+              ('last publish failure', counts.last_failure),
+              ('decimation', counts.decimation),
+              ('subscribed topics', ' '.join(counts.subscribed))]
+    values += [(f'published {key}', n) for key, n in counts.published.items()]
+    status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
     return status
 
 

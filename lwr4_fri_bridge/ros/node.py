@@ -4,16 +4,24 @@
 The ROS 2 node ``lwr4_fri_bridge``: a thin layer over the control loop.
 
 The 1 kHz loop runs in a child process of its own (parameter ``loop_in_process``), so no
-ROS callback or publish ever delays an answer to the KRC. Snapshots arrive in this process
-on a dispatcher thread, which publishes the per-cycle topics; callbacks and services only
-validate, plan and post requests. They run in a multi-threaded executor, in one callback
-group per concern (status timers, jogs and streams, goals, the services that wait for the
-arm), so a stop waiting for the arm holds up nothing else. Every topic, service and
-parameter is documented in ``msg_docs/ros_interface.md``.
+ROS callback or publish ever delays an answer to the KRC. The loop writes every cycle into a
+shared-memory state ring that this node creates (its name is the read-only parameter
+``state_ring``). One thread of its own, not the executor, publishes the per-cycle topics
+from that ring (:class:`~lwr4_fri_bridge.ros.cycle_publisher.CyclePublisher`: the only
+path from the loop's cycles to the topics, CDR bytes from templates, nothing done for a
+topic nobody subscribes to, every loss counted in ``/diagnostics``). The status timers
+read the newest record (:meth:`LoopClient.latest`).
+
+Callbacks and services only validate, plan and post requests. They run in a
+multi-threaded executor, in one callback group per concern (status timers, jogs and
+streams, goals, the services that wait for the arm), so a stop waiting for the arm holds
+up nothing else. Every topic, service and parameter is documented in
+``msg_docs/ros_interface.md``.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 import re
 import sys
 import time
@@ -23,14 +31,19 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.handles import MotionHandle
-from lwr4_fri_bridge.loop.messages import LoopState, Snapshot
-from lwr4_fri_bridge.ros.conversions import (fill_pose, fill_wrench, joint_vector_from_msg,
-                                             matrix_from_pose, new_joint_state, ns_from_time,
-                                             pose_stamped, time_from_ns)
-from lwr4_fri_bridge.ros.diagnostics import link_status, motion_status, seen_state
+from lwr4_fri_bridge.loop.messages import LoopState
+from lwr4_fri_bridge.loop.ring import StateRing
+from lwr4_fri_bridge.ros.conversions import (joint_vector_from_msg, matrix_from_pose,
+                                             ns_from_time, pose_stamped, time_from_ns)
+from lwr4_fri_bridge.ros.cycle_publisher import CyclePublisher
+from lwr4_fri_bridge.ros.cycle_topics import (CYCLE_TOPICS, CycleSerializer, JOINT_STATE,
+                                              POSE_STAMPED, ring_metadata, WRENCH_STAMPED)
+from lwr4_fri_bridge.ros.diagnostics import (link_status, motion_status, publishing_status,
+                                             seen_state)
 from lwr4_fri_bridge.ros.events import EventLog, Level
 from lwr4_fri_bridge.ros.goal_status import GoalTracker
-from lwr4_fri_bridge.ros.parameters import apply_changes, declare_parameters, read_startup
+from lwr4_fri_bridge.ros.parameters import (apply_changes, declare_parameters,
+                                            declare_state_ring, read_startup)
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
@@ -58,6 +71,9 @@ RELEASE_WAIT_S = 2.0
 #: Executor threads: one for each callback group of the node (its default group serves the
 #: parameter services) and a second for the waiting services.
 EXECUTOR_THREADS = 6
+#: Message class of each per-cycle topic's type.
+_CYCLE_TYPES = {JOINT_STATE: JointState, POSE_STAMPED: PoseStamped,
+                WRENCH_STAMPED: WrenchStamped}
 
 
 class BridgeNode(Node):
@@ -71,16 +87,8 @@ class BridgeNode(Node):
         self._joint_names = list(start.joint_names)
         self._tools = start.tools
         self._base_frame = start.tools.base_frame
-        self._decimation = start.decimation
         self._goals = GoalTracker()
         self._events = EventLog()
-        if start.loop_in_process:
-            self._client = LoopClient.in_process(start.loop)
-        else:
-            self._client = LoopClient.in_thread(start.loop)
-        self.get_logger().info(f'FRI socket bound to {self._client.address[0]}:'
-                               f'{self._client.address[1]}; waiting for the KRC')
-        self._client.set_override(start.speed_override)
         # One callback group per concern. A MultiThreadedExecutor runs the callbacks of one
         # mutually exclusive group one at a time, and every callback not given a group is in
         # the node's default one: a stop waiting for the arm would hold up everything else.
@@ -94,11 +102,36 @@ class BridgeNode(Node):
         #: The services that wait for the arm (stop, command mode); they only post and wait.
         self._wait_group = ReentrantCallbackGroup()
         self._create_publishers()
+        # The ring before the loop: its metadata names the topics as remapped here, for
+        # lwr4_record; the loop process only writes into it.
+        self._ring = StateRing(slots=start.ring_slots, metadata=ring_metadata(
+            self.get_fully_qualified_name(), self._joint_names, self._base_frame,
+            {key: pub.topic_name for key, pub in self._topic_publishers().items()}))
+        # Attached before the loop writes its first record, so that every record is
+        # published, passed over (no subscriber) or counted as lost.
+        self._publisher = CyclePublisher(
+            self._ring.name, self._cycle_pubs, CycleSerializer(self._joint_names,
+                                                               self._base_frame),
+            start.decimation, running=self.context.ok)
+        config = replace(start.loop, state_ring=self._ring.name)
+        try:
+            if start.loop_in_process:
+                self._client = LoopClient.in_process(config)
+            else:
+                self._client = LoopClient.in_thread(config)
+        except BaseException:
+            self._publisher.close()
+            self._ring.close()
+            raise
+        declare_state_ring(self, self._ring.name)
+        self.get_logger().info(f'FRI socket bound to {self._client.address[0]}:'
+                               f'{self._client.address[1]}; waiting for the KRC')
+        self._client.set_override(start.speed_override)
+        self._publisher.start()
         self._create_inputs()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._count = 0
-        self._client.add_listener(self._on_snapshot)
         self._client.add_loop_listener(self.get_logger().error)
+        self.get_logger().info(f'state ring {self._ring.name}')
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate run-time changes; a bad value is rejected with the reason."""
@@ -107,32 +140,22 @@ class BridgeNode(Node):
     # -- interfaces --------------------------------------------------------------------
     def _create_publishers(self) -> None:
         qos = QoSProfile(depth=100)
-        self._joint_state_pub = self.create_publisher(JointState, 'joint_states', qos)
-        self._commanded_pub = self.create_publisher(JointState, '~/commanded_joint_states', qos)
-        self._krc_commanded_pub = self.create_publisher(JointState,
-                                                        '~/krc_commanded_joint_states', qos)
-        self._tcp_pub = self.create_publisher(PoseStamped, '~/tcp_pose', qos)
-        self._krc_tcp_pub = self.create_publisher(PoseStamped, '~/krc_tcp_pose', qos)
-        self._wrench_pub = self.create_publisher(WrenchStamped, '~/external_wrench', qos)
-        self._ext_torque_pub = self.create_publisher(JointState, '~/external_joint_torques', qos)
+        #: The per-cycle topics, by key of CYCLE_TOPICS; only the CyclePublisher publishes.
+        self._cycle_pubs = {t.key: self.create_publisher(_CYCLE_TYPES[t.msgtype], t.name, qos)
+                            for t in CYCLE_TOPICS}
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
         self._status_pub = self.create_publisher(DiagnosticStatus, '~/motion_status', latched)
-        self._js = new_joint_state(self._joint_names)
-        self._cmd_js = new_joint_state(self._joint_names)
-        self._krc_js = new_joint_state(self._joint_names)
-        self._ext_js = new_joint_state(self._joint_names)
-        self._tcp_msg = PoseStamped()
-        self._tcp_msg.header.frame_id = self._base_frame
-        self._krc_tcp_msg = PoseStamped()
-        self._krc_tcp_msg.header.frame_id = self._base_frame
-        self._wrench_msg = WrenchStamped()
-        self._wrench_msg.header.frame_id = self._base_frame
         self._last_status: DiagnosticStatus | None = None
         self._diagnostic_name = self.get_fully_qualified_name().lstrip('/')
         self.create_timer(1.0, self._publish_diagnostics, callback_group=self._report_group)
         self.create_timer(0.05, self._publish_motion_status, callback_group=self._report_group)
+
+    def _topic_publishers(self) -> dict:
+        """Return every publisher lwr4_record records, by key (per-cycle and status topics)."""
+        return {**self._cycle_pubs, 'diagnostics': self._diag_pub,
+                'motion_status': self._status_pub}
 
     def _create_inputs(self) -> None:
         goals, stream, wait = self._goal_group, self._stream_group, self._wait_group
@@ -150,51 +173,6 @@ class BridgeNode(Node):
                 (Trigger, '~/stop', self._handle_stop, wait),
                 (SetBool, '~/request_command_mode', self._handle_command_mode, wait)):
             self.create_service(srv_type, name, callback, callback_group=group)
-
-    # -- per-cycle publishing (dispatcher thread) ---------------------------------------
-    def _on_snapshot(self, snap: Snapshot) -> None:
-        """
-        Take one snapshot from the loop: the only way the loop's data reaches the topics.
-
-        The loop client calls this for every snapshot, in order, in its dispatcher thread;
-        every ``joint_states_decimation``-th is published by :meth:`_publish_cycle`. The
-        timers read :meth:`LoopClient.latest` instead.
-        """
-        self._count += 1
-        if self._count % self._decimation or not self.context.ok():
-            return
-        try:
-            self._publish_cycle(snap)
-        except RCLError:
-            if self.context.ok():  # a shutdown racing the dispatcher is fine, anything else not
-                raise
-
-    def _publish_cycle(self, snap: Snapshot) -> None:
-        """Publish the per-cycle topics that have subscribers (the others cost nothing)."""
-        stamp = time_from_ns(snap.stamp_ns)
-        if self._joint_state_pub.get_subscription_count():
-            js = self._js
-            js.header.stamp = stamp
-            js.position, js.velocity, js.effort = snap.q_msr, snap.qd_est, snap.tau_msr
-            self._joint_state_pub.publish(js)
-        for pub, msg, values, field in (
-                (self._commanded_pub, self._cmd_js, snap.q_cmd, 'position'),
-                (self._krc_commanded_pub, self._krc_js, snap.q_krc_cmd, 'position'),
-                (self._ext_torque_pub, self._ext_js, snap.tau_ext, 'effort')):
-            if pub.get_subscription_count():
-                msg.header.stamp = stamp
-                setattr(msg, field, values)
-                pub.publish(msg)
-        for pub, msg, rows in ((self._tcp_pub, self._tcp_msg, snap.tcp),
-                               (self._krc_tcp_pub, self._krc_tcp_msg, snap.krc_tcp)):
-            if pub.get_subscription_count():
-                msg.header.stamp = stamp
-                fill_pose(msg.pose, rows)
-                pub.publish(msg)
-        if self._wrench_pub.get_subscription_count():
-            self._wrench_msg.header.stamp = stamp
-            fill_wrench(self._wrench_msg, snap.ft_ext)
-            self._wrench_pub.publish(self._wrench_msg)
 
     # -- status -----------------------------------------------------------------------------
     def _refuse(self, what: str, reason: str, stamp_ns: int = 0) -> None:
@@ -222,12 +200,14 @@ class BridgeNode(Node):
             self.get_logger().info(line)
 
     def _publish_diagnostics(self) -> None:
-        status = link_status(self._client.latest(), now_ns=time.time_ns(),
-                             node=self._diagnostic_name)
+        now_ns = time.time_ns()
+        name = self._diagnostic_name
+        status = link_status(self._client.latest(), now_ns=now_ns, node=name)
         if not self._client.loop_alive:  # how the loop process died, while none runs
             status.level, status.message = DiagnosticStatus.ERROR, self._client.loop_failure
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
+        array = DiagnosticArray(status=[
+            status, publishing_status(self._publisher.counts(), node=name)])
+        array.header.stamp = time_from_ns(now_ns)
         self._diag_pub.publish(array)
 
     # -- inputs -----------------------------------------------------------------------------
@@ -366,12 +346,19 @@ class BridgeNode(Node):
                                   f'{timeout_s:g} s')
 
     def destroy_node(self) -> None:
-        """Hand the arm back (:meth:`release_arm`), stop the loop, then the node; never raises."""
-        try:
-            self.release_arm()
-            self._client.close()
-        except Exception as err:  # noqa: B902 - shutdown must go on
-            self.get_logger().warning(f'closing the control loop: {err}')
+        """
+        Hand the arm back (:meth:`release_arm`), stop publishing and the loop, then the node.
+
+        Never raises.
+        """
+        for what, close in (('the arm', self.release_arm),
+                            ('the cycle publisher', self._publisher.close),
+                            ('the control loop', self._client.close),
+                            ('the state ring', self._ring.close)):
+            try:
+                close()
+            except Exception as err:  # noqa: B902 - shutdown must go on
+                self.get_logger().warning(f'closing {what}: {err}')
         super().destroy_node()
 
 

@@ -20,6 +20,7 @@ from lwr4_fri_bridge.kinematics.frames import Frame12, frame_from_matrix, IDENTI
 from lwr4_fri_bridge.kinematics.tools import FLANGE, tool_config_from_params, ToolConfig
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
+from lwr4_fri_bridge.loop.ring import DEFAULT_SLOTS
 from lwr4_fri_bridge.motion import MotionLimits
 from lwr4_fri_bridge.robot_types import N_JOINTS
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -47,6 +48,8 @@ class ParameterSpec:
     :param limits: lowest and highest value of an integer or floating-point parameter,
         both allowed (None: no range); declared, so ROS refuses values outside it and
         ``ros2 param describe`` shows it
+    :param set_by_node: the node gives the value at start (:func:`declare_state_ring`);
+        an override is ignored
     """
 
     name: str
@@ -54,6 +57,7 @@ class ParameterSpec:
     description: str
     run_time: bool = False
     limits: tuple[float, float] | None = None
+    set_by_node: bool = False
 
     def descriptor(self) -> ParameterDescriptor:
         """Return the ROS descriptor: description, read-only unless run-time, the range."""
@@ -115,6 +119,11 @@ def _table() -> tuple[ParameterSpec, ...]:
         ParameterSpec('loop_cpu_wake_latency_us', LoopConfig.cpu_wake_latency_us,
                       'CPU wake-up limit the loop process holds, us '
                       '(0: idle CPUs poll, -1: leave alone)', limits=(-1, 100_000)),
+        ParameterSpec('state_ring_slots', DEFAULT_SLOTS,
+                      'cycles the state ring holds (a power of two; 4096 = 4 s at 1 kHz)',
+                      limits=(16, 65536)),
+        ParameterSpec('state_ring', '', "the state ring's name, for lwr4_record (set by "
+                      'the node)', set_by_node=True),
     )
 
 
@@ -136,6 +145,7 @@ class StartupValues:
     :param loop: the control loop's configuration
     :param loop_in_process: run the loop in a child process (else a thread)
     :param speed_override: the override to start with, 0.01..1.0
+    :param ring_slots: records the state ring holds (a power of two)
     """
 
     joint_names: tuple[str, ...]
@@ -144,6 +154,7 @@ class StartupValues:
     loop: LoopConfig
     loop_in_process: bool
     speed_override: float
+    ring_slots: int
 
 
 def declare_parameters(node: Node) -> None:
@@ -153,12 +164,20 @@ def declare_parameters(node: Node) -> None:
     :raises ConfigError: an override is outside the parameter's declared range
     """
     for spec in PARAMETERS:
+        if spec.set_by_node:
+            continue
         try:
             node.declare_parameter(spec.name, spec.default, spec.descriptor())
         except InvalidParameterValueException as err:
             # rclpy's text is 'Invalid parameter value (v) for parameter. Reason: <why>: <name>'
             why = str(err).split('Reason: ', 1)[-1].rsplit(f': {spec.name}', 1)[0]
             raise ConfigError(why) from None
+
+
+def declare_state_ring(node: Node, name: str) -> None:
+    """Declare the read-only ``state_ring`` parameter with the ring's name (no override)."""
+    spec = next(s for s in PARAMETERS if s.name == 'state_ring')
+    node.declare_parameter(spec.name, name, spec.descriptor(), ignore_override=True)
 
 
 def read_startup(node: Node) -> StartupValues:
@@ -174,6 +193,10 @@ def read_startup(node: Node) -> StartupValues:
         raise ConfigError(f'joint_names needs {N_JOINTS} distinct names, got {list(joint_names)}')
     decimation = int(p('joint_states_decimation').value)  # its declared range: >= 1
     tools = read_tools(node)
+    ring_slots = int(p('state_ring_slots').value)
+    if ring_slots < 16 or ring_slots & (ring_slots - 1):
+        raise ConfigError(f'state_ring_slots {ring_slots} must be a power of two >= 16')
+    in_process = bool(p('loop_in_process').value)
     loop = LoopConfig(
         bind_address=p('bind_address').value, port=int(p('fri_port').value),
         krc_address=p('krc_address').value or None,
@@ -186,8 +209,8 @@ def read_startup(node: Node) -> StartupValues:
         realtime_priority=int(p('loop_realtime_priority').value),
         nice=int(p('loop_nice').value),
         cpu_wake_latency_us=int(p('loop_cpu_wake_latency_us').value))
-    return StartupValues(joint_names, tools, decimation, loop, bool(p('loop_in_process').value),
-                         float(p('speed_override').value))
+    return StartupValues(joint_names, tools, decimation, loop, in_process,
+                         float(p('speed_override').value), ring_slots)
 
 
 def read_tools(node: Node) -> ToolConfig:

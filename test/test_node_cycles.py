@@ -1,0 +1,234 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The node's per-cycle path end to end: every cycle in the ring reaches the topics.
+
+A real node and simulator (separate processes, 4 ms FRI cycle as in test_node.py) and a
+client in this process with raw subscriptions. The client reads the node's state ring
+itself (its name from the node's ``state_ring`` parameter): what arrived is compared with
+what the loop wrote, record by record.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+from cycle_messages import node_messages
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from lwr4_fri_bridge.loop.ring import RingReader
+from lwr4_fri_bridge.loop.ring_record import decode
+from lwr4_fri_bridge.ros.cycle_topics import (CYCLE_TOPICS, CycleSerializer, JOINT_STATE,
+                                              POSE_STAMPED, resolve)
+import pytest
+from rcl_interfaces.srv import GetParameters
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+
+CYCLE_MS = 4
+NAMES = ['lwr_a1_joint', 'lwr_a2_joint', 'lwr_e1_joint', 'lwr_a3_joint', 'lwr_a4_joint',
+         'lwr_a5_joint', 'lwr_a6_joint']
+FRAME = 'lwr_base_link'
+TYPES = {JOINT_STATE: JointState, POSE_STAMPED: PoseStamped,
+         'geometry_msgs/msg/WrenchStamped': WrenchStamped}
+ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+class Rig:
+    """Node + simulator processes and a client node that subscribes raw."""
+
+    def __init__(self, namespace: str, *params: str, topics=CYCLE_TOPICS) -> None:
+        port = _free_port()
+        self.node_name = f'{namespace}/lwr4_fri_bridge'
+        args = [f'{p}' for param in ('fri_port:=' + str(port), 'bind_address:=127.0.0.1',
+                                     *params) for p in ('-p', param)]
+        self.node_proc = subprocess.Popen(
+            [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args',
+             '-r', f'__ns:={namespace}', *args], env=ENV)
+        self.sim = subprocess.Popen(
+            [sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator', '--remote',
+             f'127.0.0.1:{port}', '--cycle-ms', str(CYCLE_MS)], env=ENV)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node('cycles_client', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, list[bytes]] = {t.key: [] for t in topics}
+        self.diagnostics: list[DiagnosticArray] = []
+        self.subscriptions = {}
+        for topic in topics:
+            self.subscriptions[topic.key] = self.node.create_subscription(
+                TYPES[topic.msgtype], resolve(topic.name, self.node_name),
+                self.received[topic.key].append, QoSProfile(depth=1000), raw=True)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
+                                      10)
+        assert self.spin_until(lambda: all(self.received.values()), 30.0), 'no topics'
+        self.ring = self.parameter('state_ring').string_value
+        assert self.ring.startswith('lwr4_fri_state.'), self.ring
+
+    def _on_diagnostics(self, array: DiagnosticArray) -> None:
+        if array.status and array.status[0].name.startswith(self.node_name.lstrip('/')):
+            self.diagnostics.append(array)
+
+    def publishing(self) -> tuple[DiagnosticStatus, dict[str, str]]:
+        """Return the last ``publishing`` status and its values."""
+        status = self.diagnostics[-1].status[1]
+        assert status.name.endswith('lwr4_fri_bridge: publishing'), status.name
+        return status, {kv.key: kv.value for kv in status.values}
+
+    def spin_until(self, predicate, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return bool(predicate())
+
+    def call(self, srv_type, name: str, request):
+        client = self.node.create_client(srv_type, f'{self.node_name}/{name}')
+        assert client.wait_for_service(timeout_sec=10.0), name
+        future = client.call_async(request)
+        assert self.spin_until(future.done, 30.0), f'{name} did not answer'
+        return future.result()
+
+    def parameter(self, name: str):
+        return self.call(GetParameters, 'get_parameters',
+                         GetParameters.Request(names=[name])).values[0]
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        for proc in (self.node_proc, self.sim):
+            os.kill(proc.pid, signal.SIGCONT)
+            proc.send_signal(signal.SIGINT)
+        for proc in (self.node_proc, self.sim):
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.fixture(scope='module')
+def rig():
+    made = Rig('/cycles')
+    yield made
+    made.close()
+
+
+def _ring_records(ring: str) -> dict[int, tuple[int, bytes]]:
+    """Return stamp -> (record number, payload) of every record still in the ring."""
+    reader = RingReader(ring, from_oldest=True)
+    try:
+        out = {}
+        for record in reader.read():
+            snap = decode(record)
+            out[snap.stamp_ns] = (int.from_bytes(record[:8], 'little'), bytes(record))
+        return out
+    finally:
+        reader.close()
+
+
+def test_every_cycle_reaches_every_topic_as_the_messages_rclpy_builds(rig):
+    """3 s at 4 ms: each topic got each record in order, the bytes of our templates."""
+    for messages in rig.received.values():
+        messages.clear()
+    rig.spin_until(lambda: False, 3.0)
+    records = _ring_records(rig.ring)
+    serializer = CycleSerializer(NAMES, FRAME)
+    for topic in CYCLE_TOPICS:
+        got = rig.received[topic.key]
+        msgtype = TYPES[topic.msgtype]
+        stamps = [_stamp(deserialize_message(data, msgtype)) for data in got]
+        numbers = [records[s][0] for s in stamps]
+        assert len(numbers) > 500, topic.key
+        assert numbers == list(range(numbers[0], numbers[0] + len(numbers))), topic.key
+        for data, stamp in zip(got, stamps):
+            record = memoryview(records[stamp][1])
+            assert data == serializer.serializers[topic.key](record), topic.key
+            expected = node_messages(decode(record), NAMES, FRAME)[topic.key]
+            assert deserialize_message(data, msgtype) == expected, topic.key
+
+
+def _stamp(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def test_cycles_lost_between_the_loop_and_the_publisher_are_counted(tmp_path):
+    """
+    A node stalled longer than its ring counts every cycle it lost, and says so.
+
+    16 slots hold 64 ms at 4 ms; the node is stopped for 0.5 s while its loop process
+    goes on. Afterwards every record the loop wrote was either published, passed over
+    (nobody subscribed yet) or counted lost, and the subscriber got every published one.
+    """
+    stalled = Rig('/stalled', 'state_ring_slots:=16', topics=CYCLE_TOPICS[:1])
+    try:
+        os.kill(stalled.node_proc.pid, signal.SIGSTOP)
+        time.sleep(0.5)
+        os.kill(stalled.node_proc.pid, signal.SIGCONT)
+        stalled.spin_until(lambda: False, 0.5)
+        os.kill(stalled.sim.pid, signal.SIGSTOP)  # no more cycles
+        head = _wait_for_head(stalled.ring)
+        stalled.diagnostics.clear()
+        assert stalled.spin_until(lambda: len(stalled.diagnostics) >= 2, 5.0)
+        status, values = stalled.publishing()
+        lost, read = int(values['cycles lost in the hand-off']), int(values['cycles read'])
+        assert lost > 0.3 / (CYCLE_MS * 1e-3), values
+        assert status.level == DiagnosticStatus.WARN
+        assert f'{lost} cycles lost between the loop and the publisher' in status.message
+        assert read + int(values['cycles with no subscriber']) + lost == head
+        assert int(values['published joint_states']) == read
+        assert len(stalled.received['joint_states']) == read
+        assert int(values['publish failures']) == 0
+    finally:
+        stalled.close()
+
+
+def _wait_for_head(ring: str) -> int:
+    """Return the ring's head once it stays put (the simulator stopped)."""
+    reader = RingReader(ring)
+    try:
+        head = reader.head
+        while True:
+            time.sleep(0.1)
+            if reader.head == head:
+                return head
+            head = reader.head
+    finally:
+        reader.close()
+
+
+def test_nothing_is_published_without_a_subscriber():
+    """No subscriber: cycles are passed over, none published, none lost."""
+    quiet = Rig('/quiet', topics=CYCLE_TOPICS[:1])
+    try:
+        quiet.node.destroy_subscription(quiet.subscriptions['joint_states'])
+        time.sleep(1.0)
+        quiet.diagnostics.clear()
+        assert quiet.spin_until(lambda: len(quiet.diagnostics) >= 2, 5.0)
+        first = quiet.publishing()[1]
+        assert quiet.spin_until(lambda: len(quiet.diagnostics) >= 3, 5.0)
+        status, values = quiet.publishing()
+        assert status.message == 'no subscriber: nothing published', values
+        assert values['subscribed topics'] == ''
+        assert values['published joint_states'] == first['published joint_states']
+        assert int(values['cycles with no subscriber']) > int(first['cycles with no subscriber'])
+        assert values['cycles lost in the hand-off'] == '0'
+    finally:
+        quiet.close()

@@ -10,6 +10,7 @@ import re
 from lwr4_fri_bridge.errors import ConfigError
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.motion import MotionLimits
+from lwr4_fri_bridge.realtime import plan_loop_scheduling
 from lwr4_fri_bridge.ros.parameters import (declare_parameters, declare_state_ring,
                                             DEFAULT_JOINT_NAMES, PARAMETERS, read_startup,
                                             RUN_TIME_PARAMETERS)
@@ -69,9 +70,12 @@ def test_defaults_give_the_loop_its_own_defaults(make_node):
     assert (start.loop.port, start.loop.bind_address, start.loop.krc_address) == (
         49938, '0.0.0.0', None)
     defaults = LoopConfig()
-    for name in ('link_timeout_s', 'command_mode_timeout_s', 'jog_timeout_s',
-                 'realtime_priority', 'nice', 'cpu_wake_latency_us'):
+    for name in ('link_timeout_s', 'command_mode_timeout_s', 'jog_timeout_s', 'nice',
+                 'cpu_wake_latency_us'):
         assert getattr(start.loop, name) == getattr(defaults, name), name
+    assert start.scheduling == plan_loop_scheduling('auto')  # chosen for this machine
+    assert start.loop.realtime_priority == start.scheduling.realtime_priority
+    assert start.loop.cpu_affinity == start.scheduling.loop_cpus
     assert start.ring_slots == 4096 and start.loop.state_ring == ''
     assert start.loop.tools['flange'] is None and start.loop.active_tool == 'flange'
     assert start.loop.tools['tool1'] == (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
@@ -94,6 +98,8 @@ def test_a_further_tool_is_declared_and_read(make_node):
     ({'tool_names': ['flange', 'gripper']}, 'tools.gripper is not set'),
     ({'active_tool': 'hammer'}, 'hammer'),
     ({'state_ring_slots': 1000}, 'state_ring_slots 1000 must be a power of two'),
+    ({'loop_scheduling': 'fast'}, "loop_scheduling.*'fast' is not one of"),
+    ({'loop_cpu': 4095}, 'loop CPU 4095 is not one of the usable CPUs'),
 ])
 def test_invalid_startup_values_raise_config_error_naming_them(make_node, overrides, match):
     """A bad read-only value stops the node at start with the parameter's name."""

@@ -70,6 +70,12 @@ def test_loop_config_refuses_a_nice_value_out_of_range():
         LoopConfig(nice=20)
 
 
+def test_loop_config_refuses_a_cpu_that_is_no_cpu_number():
+    """CPU numbers are integers >= 0."""
+    with pytest.raises(ValueError, match='cpu_affinity'):
+        LoopConfig(cpu_affinity=(1, -1))
+
+
 def test_auto_isolates_the_loop_from_four_cpus_and_shares_below():
     """>= 4 CPUs: the last one for the loop at SCHED_FIFO, the rest for the node."""
     big = plan_loop_scheduling('auto', cpus=range(8))

@@ -33,6 +33,9 @@ class LoopConfig:
     :param nice: the nice value (-20..19) the loop process asks for when
         ``realtime_priority`` is 0 (measured: -20 beats SCHED_FIFO on a VM, see
         :func:`~lwr4_fri_bridge.realtime.raise_priority`)
+    :param cpu_affinity: the CPUs the loop process may run on (empty: wherever the kernel
+        puts it); :func:`~lwr4_fri_bridge.realtime.plan_loop_scheduling` chooses them per
+        machine for the node
     :param cpu_wake_latency_us: the loop process holds this limit on CPU wake-up from idle
         (:class:`~lwr4_fri_bridge.realtime.CpuWakeLatency`, ``/dev/cpu_dma_latency``) while
         it runs, us; 0 keeps idle CPUs polling (fastest answers, more power), -1 leaves
@@ -70,6 +73,7 @@ class LoopConfig:
     cpu_wake_latency_us: int = 0
     early_answer: bool = True
     manage_gc: bool = False
+    cpu_affinity: tuple[int, ...] = ()
     state_ring: str = ''
 
     def __post_init__(self) -> None:
@@ -89,6 +93,8 @@ class LoopConfig:
         if not -1 <= self.cpu_wake_latency_us <= 100_000:
             raise ValueError(f'cpu_wake_latency_us {self.cpu_wake_latency_us} is outside '
                              '-1 (leave alone) .. 100000 us')
+        if any(type(cpu) is not int or cpu < 0 for cpu in self.cpu_affinity):
+            raise ValueError(f'cpu_affinity {self.cpu_affinity} must hold CPU numbers >= 0')
         if self.active_tool not in self.tools:
             raise ValueError(f'active tool {self.active_tool!r} is not one of '
                              f'{sorted(self.tools)}')

@@ -33,7 +33,7 @@ from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.control import ControlLoop
 from lwr4_fri_bridge.loop.messages import Request, RequestKind, Snapshot
 from lwr4_fri_bridge.loop.ring import RingWriter
-from lwr4_fri_bridge.realtime import CpuWakeLatency, freeze_heap, raise_priority
+from lwr4_fri_bridge.realtime import CpuWakeLatency, freeze_heap, pin_to_cpus, raise_priority
 
 
 def run_child(config: LoopConfig, requests: socket.socket, events: socket.socket) -> None:
@@ -127,7 +127,8 @@ def main(argv: list[str] | None = None) -> None:
     # the default 5 ms: hand it to the loop thread within 0.1 ms.
     sys.setswitchinterval(1e-4)
     wake = CpuWakeLatency(config.cpu_wake_latency_us)  # held until the process ends
-    print(f'lwr4_fri_bridge loop process {os.getpid()}: '
+    where = pin_to_cpus(config.cpu_affinity)
+    print(f'lwr4_fri_bridge loop process {os.getpid()}: {where}, '
           f'{raise_priority(config.realtime_priority, config.nice)}; {wake.description}',
           file=sys.stderr, flush=True)
     try:

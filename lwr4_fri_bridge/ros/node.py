@@ -4,7 +4,8 @@
 The ROS 2 node ``lwr4_fri_bridge``: a thin layer over the control loop.
 
 The 1 kHz loop runs in a child process of its own (parameter ``loop_in_process``), so no
-ROS callback or publish ever delays an answer to the KRC. The loop writes every cycle into a
+ROS callback or publish ever delays an answer to the KRC; where it runs and at what
+priority is chosen per machine (``loop_scheduling``). The loop writes every cycle into a
 shared-memory state ring that this node creates (its name is the read-only parameter
 ``state_ring``). One thread of its own, not the executor, publishes the per-cycle topics
 from that ring (:class:`~lwr4_fri_bridge.ros.cycle_publisher.CyclePublisher`: the only
@@ -33,6 +34,7 @@ from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState
 from lwr4_fri_bridge.loop.ring import StateRing
+from lwr4_fri_bridge.realtime import keep_threads_on
 from lwr4_fri_bridge.ros.conversions import (joint_vector_from_msg, matrix_from_pose,
                                              ns_from_time, pose_stamped, time_from_ns)
 from lwr4_fri_bridge.ros.cycle_publisher import CyclePublisher
@@ -131,7 +133,10 @@ class BridgeNode(Node):
         self._create_inputs()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._client.add_loop_listener(self.get_logger().error)
-        self.get_logger().info(f'state ring {self._ring.name}')
+        placement = start.scheduling.describe()
+        if start.loop_in_process:
+            placement += f' ({keep_threads_on(start.scheduling.other_cpus)})'
+        self.get_logger().info(f'loop scheduling {placement}; state ring {self._ring.name}')
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate run-time changes; a bad value is rejected with the reason."""

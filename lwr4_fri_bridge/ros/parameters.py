@@ -22,6 +22,7 @@ from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.ring import DEFAULT_SLOTS
 from lwr4_fri_bridge.motion import MotionLimits
+from lwr4_fri_bridge.realtime import LoopScheduling, plan_loop_scheduling, SCHEDULING_MODES
 from lwr4_fri_bridge.robot_types import N_JOINTS
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -111,11 +112,16 @@ def _table() -> tuple[ParameterSpec, ...]:
         ParameterSpec('command_mode_timeout_s', 5.0, 'a goal waits this long for command mode, s',
                       limits=(0.01, 600.0)),
         ParameterSpec('loop_in_process', True, 'run the 1 kHz loop in its own process'),
-        ParameterSpec('loop_realtime_priority', LoopConfig.realtime_priority,
-                      'SCHED_FIFO priority of the loop process, 0 none', limits=(0, 99)),
+        ParameterSpec('loop_scheduling', 'auto',
+                      'where the loop process runs: auto (isolated from 4 CPUs on, else '
+                      'shared), isolated (a CPU of its own at SCHED_FIFO), shared'),
+        ParameterSpec('loop_cpu', -1, "the loop process's CPU; -1: by loop_scheduling",
+                      limits=(-1, 4095)),
+        ParameterSpec('loop_realtime_priority', -1,
+                      'SCHED_FIFO priority of the loop process, 0 none, -1: by '
+                      'loop_scheduling', limits=(-1, 99)),
         ParameterSpec('loop_nice', LoopConfig.nice,
-                      'nice value of the loop process when loop_realtime_priority is 0',
-                      limits=(-20, 19)),
+                      'nice value of the loop process without SCHED_FIFO', limits=(-20, 19)),
         ParameterSpec('loop_cpu_wake_latency_us', LoopConfig.cpu_wake_latency_us,
                       'CPU wake-up limit the loop process holds, us '
                       '(0: idle CPUs poll, -1: leave alone)', limits=(-1, 100_000)),
@@ -145,6 +151,8 @@ class StartupValues:
     :param loop: the control loop's configuration
     :param loop_in_process: run the loop in a child process (else a thread)
     :param speed_override: the override to start with, 0.01..1.0
+    :param scheduling: where the loop process runs and at what priority (its values are
+        in ``loop`` as well); with the loop in a thread, the node's threads stay anywhere
     :param ring_slots: records the state ring holds (a power of two)
     """
 
@@ -154,6 +162,7 @@ class StartupValues:
     loop: LoopConfig
     loop_in_process: bool
     speed_override: float
+    scheduling: LoopScheduling
     ring_slots: int
 
 
@@ -197,6 +206,14 @@ def read_startup(node: Node) -> StartupValues:
     if ring_slots < 16 or ring_slots & (ring_slots - 1):
         raise ConfigError(f'state_ring_slots {ring_slots} must be a power of two >= 16')
     in_process = bool(p('loop_in_process').value)
+    try:
+        scheduling = plan_loop_scheduling(
+            str(p('loop_scheduling').value) if in_process else 'shared',
+            realtime_priority=int(p('loop_realtime_priority').value),
+            nice=int(p('loop_nice').value), loop_cpu=int(p('loop_cpu').value))
+    except ValueError as err:
+        raise ConfigError(f'loop_scheduling, loop_cpu or loop_realtime_priority: {err} '
+                          f'(modes: {", ".join(SCHEDULING_MODES)})') from err
     loop = LoopConfig(
         bind_address=p('bind_address').value, port=int(p('fri_port').value),
         krc_address=p('krc_address').value or None,
@@ -206,11 +223,11 @@ def read_startup(node: Node) -> StartupValues:
         tools={name: _rows(tools.tool_transform(name)) for name in tools.tool_names},
         active_tool=tools.active_tool,
         jog_timeout_s=float(p('jog_timeout_s').value),
-        realtime_priority=int(p('loop_realtime_priority').value),
-        nice=int(p('loop_nice').value),
+        realtime_priority=scheduling.realtime_priority, nice=scheduling.nice,
+        cpu_affinity=scheduling.loop_cpus,
         cpu_wake_latency_us=int(p('loop_cpu_wake_latency_us').value))
     return StartupValues(joint_names, tools, decimation, loop, in_process,
-                         float(p('speed_override').value), ring_slots)
+                         float(p('speed_override').value), scheduling, ring_slots)
 
 
 def read_tools(node: Node) -> ToolConfig:

@@ -56,3 +56,5 @@
     # The state ring in /dev/shm the loop writes every cycle into (the node names it in its
     # read-only parameter state_ring): 4096 cycles = 4.1 s at 1 kHz before a reader loses any.
     state_ring_slots: 4096
+    # Where ~/record creates its bags (run time; relative: to the node's working directory).
+    record_directory: lwr4_bags

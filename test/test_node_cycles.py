@@ -1,7 +1,7 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The node's per-cycle path end to end: every cycle in the ring reaches the topics.
+The node's per-cycle path end to end: every cycle in the ring reaches the topics and bags.
 
 A real node and simulator (separate processes, 4 ms FRI cycle as in test_node.py) and a
 client in this process with raw subscriptions. The client reads the node's state ring
@@ -12,6 +12,7 @@ what the loop wrote, record by record.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import signal
 import socket
 import subprocess
@@ -26,13 +27,17 @@ from lwr4_fri_bridge.loop.ring_record import decode
 from lwr4_fri_bridge.ros.cycle_topics import (CYCLE_TOPICS, CycleSerializer, JOINT_STATE,
                                               POSE_STAMPED, resolve)
 import pytest
-from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+import yaml
 
 CYCLE_MS = 4
 NAMES = ['lwr_a1_joint', 'lwr_a2_joint', 'lwr_e1_joint', 'lwr_a3_joint', 'lwr_a4_joint',
@@ -212,6 +217,63 @@ def _wait_for_head(ring: str) -> int:
             head = reader.head
     finally:
         reader.close()
+
+
+def _check_bag(path: Path) -> tuple[int, dict]:
+    """Every cycle topic holds the same, gap-free cycles; return their count and topics."""
+    meta = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    custom = meta['custom_data']
+    assert custom['lwr4_fri_bridge.ring_lost'] == '0'
+    first, last = int(custom['lwr4_fri_bridge.first_record']), int(
+        custom['lwr4_fri_bridge.last_record'])
+    count = int(custom['lwr4_fri_bridge.ring_records'])
+    assert count == last - first + 1 > 0
+    stamps: dict[str, list[int]] = {}
+    with Reader(path) as reader:
+        for conn, log_ns, _ in reader.messages():
+            stamps.setdefault(conn.topic, []).append(log_ns)
+    for topic in CYCLE_TOPICS:
+        got = stamps.pop(resolve(topic.name, '/cycles/lwr4_fri_bridge'))
+        assert len(got) == count and got == sorted(got), topic.key
+    return count, stamps
+
+
+def test_lwr4_record_of_the_node_reads_back_every_cycle(rig, tmp_path):
+    """lwr4_record --node: 3 s, every cycle of every topic in the bag, plus the status."""
+    result = subprocess.run(
+        [sys.executable, '-m', 'lwr4_fri_bridge.ros.recorder', '-o', str(tmp_path / 'bag'),
+         '--node', rig.node_name, '--duration-s', '3'],
+        capture_output=True, text=True, timeout=120, env=ENV)
+    assert result.returncode == 0, result.stderr
+    count, others = _check_bag(tmp_path / 'bag')
+    assert count > 0.8 * 3.0 / (CYCLE_MS * 1e-3), count
+    assert others['/diagnostics'] and others['/cycles/lwr4_fri_bridge/motion_status']
+
+
+def test_the_record_service_writes_the_same_bag(rig, tmp_path):
+    """~/record true/false: a bag in record_directory; refusals say why."""
+    assert rig.call(SetBool, 'record', SetBool.Request(data=False)).message == 'not recording'
+    result = rig.call(SetParameters, 'set_parameters', SetParameters.Request(parameters=[
+        Parameter('record_directory', value=str(tmp_path)).to_parameter_msg()]))
+    assert result.results[0].successful
+    started = rig.call(SetBool, 'record', SetBool.Request(data=True))
+    assert started.success and started.message.startswith(f'recording into {tmp_path}/lwr4_')
+    again = rig.call(SetBool, 'record', SetBool.Request(data=True))
+    assert not again.success and 'already recording' in again.message
+    rig.diagnostics.clear()
+    rig.spin_until(lambda: len(rig.diagnostics) >= 2, 5.0)
+    _, values = rig.publishing()
+    path = Path(started.message.split(' into ', 1)[1])
+    assert values['recording'] == str(path) and int(values['recorded cycles']) > 0
+    stopped = rig.call(SetBool, 'record', SetBool.Request(data=False))
+    assert stopped.success and ' 0 lost (0 torn)' in stopped.message, stopped.message
+    count, others = _check_bag(path)
+    assert f'{count} cycles' in stopped.message
+    assert len(others['/diagnostics']) >= 2
+    assert others['/cycles/lwr4_fri_bridge/motion_status']
+    rig.spin_until(lambda: len(rig.diagnostics) >= 4, 5.0)
+    _, values = rig.publishing()
+    assert values['recording'] == '' and values['last recording'] == str(path)
 
 
 def test_nothing_is_published_without_a_subscriber():

@@ -5,7 +5,7 @@ The node's status messages, as pure functions of a :class:`Snapshot`, the goals,
 
 :func:`link_status` is the ``<node>: FRI link`` entry of ``/diagnostics``,
 :func:`publishing_status` its ``<node>: publishing`` entry (what the per-cycle publisher
-did, and what it lost), :func:`motion_status` the ``~/motion_status``
+and a recording did, and what they lost), :func:`motion_status` the ``~/motion_status``
 message (see ``msg_docs/ros_interface.md`` for every key). ``<node>`` is the node's name
 with its namespace (``left/lwr4_fri_bridge``), so that two arms side by side are told
 apart on the one ``/diagnostics`` topic.
@@ -18,6 +18,8 @@ equal messages, which is how the node sees that the motion status has not change
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
@@ -62,14 +64,26 @@ def link_status(snap: Snapshot | None, *, now_ns: int,
     return status
 
 
-def publishing_status(counts: PublishCounts, *, node: str = DEFAULT_NODE) -> DiagnosticStatus:
+class RecordingState(NamedTuple):
+    """A recording of the node's (``~/record``): its bag, cycles written and lost, error."""
+
+    path: str
+    records: int
+    lost: int
+    error: str = ''
+    running: bool = True
+
+
+def publishing_status(counts: PublishCounts, recording: RecordingState | None = None, *,
+                      node: str = DEFAULT_NODE) -> DiagnosticStatus:
     """
     Return the ``<node>: publishing`` diagnostic status: every loss counted, none hidden.
 
-    WARN once any cycle was lost between the loop and the publisher or a publish failed;
-    else OK.
+    WARN once any cycle was lost between the loop and the publisher, a publish failed, or
+    the recording lost cycles or ended with an error; else OK.
 
     :param counts: the per-cycle publisher's counters
+    :param recording: the running or last recording of ``~/record`` (None: none yet)
     :param node: the node's name with its namespace, no leading slash
     """
     status = DiagnosticStatus(name=f'{node}: publishing', hardware_id=HARDWARE_ID)
@@ -78,6 +92,9 @@ def publishing_status(counts: PublishCounts, *, node: str = DEFAULT_NODE) -> Dia
         problems.append(f'{counts.lost} cycles lost between the loop and the publisher')
     if counts.failures:
         problems.append(f'{counts.failures} publishes failed ({counts.last_failure})')
+    if recording is not None and (recording.lost or recording.error):
+        problems.append(f'recording {recording.path}: {recording.lost} cycles lost'
+                        + (f', {recording.error}' if recording.error else ''))
     if problems:
         status.level, status.message = DiagnosticStatus.WARN, '; '.join(problems)
     elif counts.subscribed:
@@ -92,6 +109,11 @@ def publishing_status(counts: PublishCounts, *, node: str = DEFAULT_NODE) -> Dia
               ('decimation', counts.decimation),
               ('subscribed topics', ' '.join(counts.subscribed))]
     values += [(f'published {key}', n) for key, n in counts.published.items()]
+    if recording is not None:
+        values += [('recording', recording.path if recording.running else ''),
+                   ('last recording', recording.path), ('recorded cycles', recording.records),
+                   ('recording lost cycles', recording.lost),
+                   ('recording error', recording.error)]
     status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
     return status
 

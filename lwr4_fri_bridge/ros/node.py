@@ -10,8 +10,9 @@ shared-memory state ring that this node creates (its name is the read-only param
 ``state_ring``). One thread of its own, not the executor, publishes the per-cycle topics
 from that ring (:class:`~lwr4_fri_bridge.ros.cycle_publisher.CyclePublisher`: the only
 path from the loop's cycles to the topics, CDR bytes from templates, nothing done for a
-topic nobody subscribes to, every loss counted in ``/diagnostics``). The status timers
-read the newest record (:meth:`LoopClient.latest`).
+topic nobody subscribes to, every loss counted in ``/diagnostics``); ``~/record`` writes
+the same records into a bag (:class:`~lwr4_fri_bridge.ros.recorder.RingRecording`). The
+status timers read the newest record (:meth:`LoopClient.latest`).
 
 Callbacks and services only validate, plan and post requests. They run in a
 multi-threaded executor, in one callback group per concern (status timers, jogs and
@@ -44,6 +45,7 @@ from lwr4_fri_bridge.ros.diagnostics import (link_status, motion_status, publish
                                              seen_state)
 from lwr4_fri_bridge.ros.events import EventLog, Level
 from lwr4_fri_bridge.ros.goal_status import GoalTracker
+from lwr4_fri_bridge.ros.node_recording import NodeRecording
 from lwr4_fri_bridge.ros.parameters import (apply_changes, declare_parameters,
                                             declare_state_ring, read_startup)
 from nav_msgs.srv import GetPlan
@@ -94,7 +96,8 @@ class BridgeNode(Node):
         # One callback group per concern. A MultiThreadedExecutor runs the callbacks of one
         # mutually exclusive group one at a time, and every callback not given a group is in
         # the node's default one: a stop waiting for the arm would hold up everything else.
-        #: The status timers: never behind a goal's planning or a waiting service.
+        #: The status timers and ~/record: never behind a goal's planning or a waiting
+        #: service.
         self._report_group = MutuallyExclusiveCallbackGroup()
         #: Jogs and streamed commands: each refreshes a dead-man or a target, so it must not
         #: wait behind the planning of a goal.
@@ -130,6 +133,7 @@ class BridgeNode(Node):
                                f'{self._client.address[1]}; waiting for the KRC')
         self._client.set_override(start.speed_override)
         self._publisher.start()
+        self._recording = NodeRecording(self._ring.name)
         self._create_inputs()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._client.add_loop_listener(self.get_logger().error)
@@ -158,7 +162,7 @@ class BridgeNode(Node):
         self.create_timer(0.05, self._publish_motion_status, callback_group=self._report_group)
 
     def _topic_publishers(self) -> dict:
-        """Return every publisher lwr4_record records, by key (per-cycle and status topics)."""
+        """Return every publisher a recording holds, by key (per-cycle and status topics)."""
         return {**self._cycle_pubs, 'diagnostics': self._diag_pub,
                 'motion_status': self._status_pub}
 
@@ -176,7 +180,8 @@ class BridgeNode(Node):
                 (GetPlan, '~/move_to_pose', self._handle_move_to_pose, goals),
                 (GetPlan, '~/move_linear', self._handle_move_linear, goals),
                 (Trigger, '~/stop', self._handle_stop, wait),
-                (SetBool, '~/request_command_mode', self._handle_command_mode, wait)):
+                (SetBool, '~/request_command_mode', self._handle_command_mode, wait),
+                (SetBool, '~/record', self._handle_record, self._report_group)):
             self.create_service(srv_type, name, callback, callback_group=group)
 
     # -- status -----------------------------------------------------------------------------
@@ -194,6 +199,7 @@ class BridgeNode(Node):
         if msg != self._last_status:
             self._last_status = msg
             self._status_pub.publish(msg)
+            self._recording.add_status('motion_status', now_ns, msg)
 
     def _log_event(self, level: Level, line: str) -> None:
         # One call per severity: rclpy refuses a change of severity at one call site.
@@ -211,9 +217,11 @@ class BridgeNode(Node):
         if not self._client.loop_alive:  # how the loop process died, while none runs
             status.level, status.message = DiagnosticStatus.ERROR, self._client.loop_failure
         array = DiagnosticArray(status=[
-            status, publishing_status(self._publisher.counts(), node=name)])
+            status, publishing_status(self._publisher.counts(), self._recording.state(),
+                                      node=name)])
         array.header.stamp = time_from_ns(now_ns)
         self._diag_pub.publish(array)
+        self._recording.add_status('diagnostics', now_ns, array)
 
     # -- inputs -----------------------------------------------------------------------------
     def _guarded(self, what: str, stamp_ns: int, action) -> MotionHandle | None:
@@ -324,6 +332,20 @@ class BridgeNode(Node):
         response.message = handle.reason or status.name.lower()
         return response
 
+    def _handle_record(self, request: SetBool.Request, response: SetBool.Response):
+        if request.data:
+            directory = str(self.get_parameter('record_directory').value)
+            response.success, response.message = self._recording.start(directory)
+            if response.success and self._last_status is not None:
+                self._recording.add_status('motion_status', time.time_ns(), self._last_status)
+        else:
+            response.success, response.message = self._recording.stop()
+        if response.success:
+            self.get_logger().info(f'~/record: {response.message}')
+        else:
+            self.get_logger().error(f'~/record {str(request.data).lower()}: {response.message}')
+        return response
+
     def release_arm(self, timeout_s: float = RELEASE_WAIT_S) -> None:
         """
         Hand the arm back to the KRC before the node ends: a normal stop, not a fault.
@@ -352,11 +374,13 @@ class BridgeNode(Node):
 
     def destroy_node(self) -> None:
         """
-        Hand the arm back (:meth:`release_arm`), stop publishing and the loop, then the node.
+        Close down in order; never raises.
 
-        Never raises.
+        Hand the arm back (:meth:`release_arm`), finish a recording, stop publishing and
+        the loop, remove the state ring, then destroy the node.
         """
         for what, close in (('the arm', self.release_arm),
+                            ('the recording', self._recording.stop),
                             ('the cycle publisher', self._publisher.close),
                             ('the control loop', self._client.close),
                             ('the state ring', self._ring.close)):

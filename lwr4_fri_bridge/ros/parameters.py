@@ -130,6 +130,9 @@ def _table() -> tuple[ParameterSpec, ...]:
                       limits=(16, 65536)),
         ParameterSpec('state_ring', '', "the state ring's name, for lwr4_record (set by "
                       'the node)', set_by_node=True),
+        ParameterSpec('record_directory', 'lwr4_bags',
+                      'where ~/record creates its bags (relative: to the working directory)',
+                      run_time=True),
     )
 
 

@@ -15,7 +15,9 @@ Records the recorder could not copy in time are counted, printed at the end and 
 the bag's ``custom_data`` (``lwr4_fri_bridge.ring_lost``); a ring holds 4 s at 1 kHz, so
 only a recorder stalled that long loses any. The bag is written with rosbags: standard
 types, MCAP storage and the metadata version 8 that Jazzy's ``ros2 bag`` writes and reads.
-Usage::
+:class:`RingRecording` is the recording itself, in a thread; the node's ``~/record``
+service runs the same one (:mod:`lwr4_fri_bridge.ros.node_recording`), fed with the
+node's own status messages. Usage::
 
     lwr4_record -o DIR [--duration-s S] [--ring NAME] [--node /lwr4_fri_bridge] [--compress]
 """
@@ -186,45 +188,115 @@ def ring_name_from_node(node: Node, remote: str, timeout_s: float) -> str:
     return value
 
 
-def _subscribe_status(node: Node, topics: dict, inbox: deque) -> None:
-    """Raw subscriptions to /diagnostics and ~/motion_status that queue (key, stamp, bytes)."""
+class RingRecording:
+    """
+    A recording in a thread of its own: every record of a state ring into a new bag.
+
+    Used by ``lwr4_record`` and by the node's ``~/record`` service. The thread copies the
+    new records every :data:`POLL_S` and writes the status messages handed to
+    :meth:`add_status`; :meth:`stop` finishes the bag. An error while writing (a full disk)
+    ends the thread and is kept in :attr:`error`.
+
+    :param path: the bag directory to create (must not exist)
+    :param ring: the state ring's name
+    :param compress: zstd-compress the MCAP chunks
+    :raises StateRingError: no such ring, or not the node's (no metadata)
+    :raises WriterError: the bag cannot be created
+    """
+
+    def __init__(self, path: Path | str, ring: str, *, compress: bool = False) -> None:
+        """Attach to the ring (from its next record on), create the bag, start the thread."""
+        self.path = Path(path)
+        self._reader = RingReader(ring)
+        try:
+            self._bag = BagRecorder(self.path, self._reader.metadata, compress=compress)
+        except BaseException:
+            self._reader.close()
+            raise
+        #: The ring's metadata (topic names and the node's name).
+        self.metadata: dict = self._reader.metadata
+        #: Why the recording thread ended early ('' while it runs or after a clean stop).
+        self.error = ''
+        self._inbox: deque[tuple[str, int, bytes]] = deque()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='lwr4_record', daemon=True)
+        self._thread.start()
+
+    def add_status(self, key: str, stamp_ns: int, data: bytes) -> None:
+        """Queue one serialized ``diagnostics`` or ``motion_status`` message (any thread)."""
+        self._inbox.append((key, stamp_ns, data))
+
+    @property
+    def records(self) -> int:
+        """Return the cycles written so far."""
+        return self._bag.summary.records
+
+    @property
+    def lost(self) -> int:
+        """Return the cycles lost so far (overwritten before the recorder copied them)."""
+        return self._reader.lost
+
+    def _write(self) -> None:
+        self._bag.write_records(self._reader.read())
+        inbox = self._inbox
+        while inbox:
+            self._bag.write_status(*inbox.popleft())
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.wait(POLL_S):
+                self._write()
+            self._write()
+        except (OSError, WriterError) as err:
+            self.error = f'writing {self.path} failed: {err}'
+
+    def stop(self) -> RecordSummary:
+        """
+        Write what is left, finish the bag and return what it holds.
+
+        :raises WriterError: the bag could not be finished
+        """
+        self._stop.set()
+        self._thread.join()
+        try:
+            return self._bag.close(self._reader)
+        finally:
+            self._reader.close()
+
+
+def _subscribe_status(node: Node, topics: dict, recording: RingRecording) -> None:
+    """Raw subscriptions to /diagnostics and ~/motion_status, handed to the recording."""
     latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          reliability=ReliabilityPolicy.RELIABLE)
     for key, msgtype, qos in (('diagnostics', DiagnosticArray, 10),
                               ('motion_status', DiagnosticStatus, latched)):
         node.create_subscription(
             msgtype, topics[key],
-            lambda data, key=key: inbox.append((key, time.time_ns(), data)), qos, raw=True)
+            lambda data, key=key: recording.add_status(key, time.time_ns(), data), qos,
+            raw=True)
 
 
 def record(args: argparse.Namespace, node: Node, stop: threading.Event) -> RecordSummary:
     """Attach the ring, then write until ``stop`` is set or the duration has passed."""
     name = args.ring or ring_name_from_node(node, args.node, args.timeout_s)
-    reader = RingReader(name)
+    recording = RingRecording(args.output, name, compress=args.compress)
+    _subscribe_status(node, recording.metadata['topics'], recording)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    threading.Thread(target=executor.spin, name='lwr4_record_ros', daemon=True).start()
+    print(f'lwr4_record: recording ring {name} into {args.output}', flush=True)
+    end = time.monotonic() + args.duration_s if args.duration_s else float('inf')
     try:
-        bag = BagRecorder(args.output, reader.metadata, compress=args.compress)
-        inbox: deque = deque()
-        _subscribe_status(node, reader.metadata['topics'], inbox)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        threading.Thread(target=executor.spin, name='lwr4_record_ros', daemon=True).start()
-        print(f'lwr4_record: recording ring {name} into {args.output}', flush=True)
-        end = time.monotonic() + args.duration_s if args.duration_s else float('inf')
-        try:
-            while True:
-                bag.write_records(reader.read())
-                while inbox:
-                    bag.write_status(*inbox.popleft())
-                if stop.is_set() or time.monotonic() >= end:
-                    break
-                stop.wait(POLL_S)
-        finally:
-            executor.shutdown(timeout_sec=1.0)
-        while inbox:
-            bag.write_status(*inbox.popleft())
-        return bag.close(reader)
+        # Sleep, not stop.wait(): the signal handler sets ``stop`` in this thread, and
+        # must not find its lock held by a wait here.
+        while not stop.is_set() and time.monotonic() < end:
+            time.sleep(0.02)
     finally:
-        reader.close()
+        executor.shutdown(timeout_sec=1.0)
+        summary = recording.stop()
+    if recording.error:
+        raise WriterError(recording.error)
+    return summary
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,6 +27,8 @@
       tool2: [0.0, 0.05, 0.12, 0.0, 0.0, 0.7853981633974483]
     # Publish the per-cycle topics every N-th FRI cycle (1: every cycle).
     joint_states_decimation: 1
+    # The per-cycle topics leave in bursts this often, s (every cycle, each with its stamp).
+    publish_period_s: 0.005
     # Limits (run time). speed_override 0.01..1.0 scales every motion.
     speed_override: 1.0
     # rad/s: the datasheet speeds (112.5 deg/s, A4 180 deg/s), the highest allowed.

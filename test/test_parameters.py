@@ -77,6 +77,7 @@ def test_defaults_give_the_loop_its_own_defaults(make_node):
     assert start.loop.realtime_priority == start.scheduling.realtime_priority
     assert start.loop.cpu_affinity == start.scheduling.loop_cpus
     assert start.ring_slots == 4096 and start.loop.state_ring == ''
+    assert start.publish_period_s == 0.005
     assert start.loop.tools['flange'] is None and start.loop.active_tool == 'flange'
     assert start.loop.tools['tool1'] == (1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
                                          0.0, 0.0, 1.0, 0.1)
@@ -109,7 +110,8 @@ def test_invalid_startup_values_raise_config_error_naming_them(make_node, overri
 
 @pytest.mark.parametrize('name, value', [
     ('joint_states_decimation', 0), ('fri_port', 70000), ('speed_override', 0.0),
-    ('link_timeout_s', 20.0), ('loop_nice', -21), ('loop_realtime_priority', 100)])
+    ('link_timeout_s', 20.0), ('loop_nice', -21), ('loop_realtime_priority', 100),
+    ('publish_period_s', 0.0), ('state_ring_slots', 8), ('loop_cpu', -2)])
 def test_values_outside_the_declared_range_stop_the_node_naming_them(make_node, name, value):
     """A start value outside the declared range is a ConfigError with name and range."""
     with pytest.raises(ConfigError, match=f'Parameter {name} out of range.? Min: '):

@@ -4,13 +4,17 @@
 The one path from the loop's cycles to the per-cycle topics: a publisher thread on the ring.
 
 :class:`CyclePublisher` runs in a thread of its own (not in the executor): every
-:data:`POLL_S` it copies the records the loop wrote since its last look from the state
-ring (:class:`~lwr4_fri_bridge.loop.ring.RingReader`), and publishes each record's
-topics back to back as CDR bytes from the templates of
+``period_s`` (:data:`PUBLISH_PERIOD_S` by default) it copies the records the loop wrote
+since its last look from the state ring (:class:`~lwr4_fri_bridge.loop.ring.RingReader`),
+and publishes each record's topics back to back as CDR bytes from the templates of
 :class:`~lwr4_fri_bridge.ros.cycle_topics.CycleSerializer` (``publish(bytes)``: no message
-object, no rclpy serialization). Only topics with a subscriber are serialized and
-published; when none has one the records are passed over (:meth:`RingReader.skip`), so a
-node nobody listens to does nothing per cycle. Subscriber counts are looked up every
+object, no rclpy serialization). Every cycle is published, with its own receipt stamp;
+they leave in bursts of ``period_s`` worth of cycles, because on a VM a thread's wake-up
+and the first publish after it cost more than the next publishes (measured: the thread
+used 13.2 % of a core at 1 ms and 8.8 % at 5 ms for seven topics at 1 kHz). Only topics
+with a subscriber are serialized and published; when none has one the thread wakes only
+to look at the subscriber counts and passes the records over (:meth:`RingReader.skip`),
+so a node nobody listens to does nothing per cycle. Subscriber counts are looked up every
 :data:`COUNT_EVERY_S`, not per cycle.
 
 Nothing is lost silently: records the loop overwrote before this thread copied them
@@ -32,8 +36,8 @@ from lwr4_fri_bridge.ros.cycle_topics import CYCLE_TOPICS, CycleSerializer, Seri
 from rclpy._rclpy_pybind11 import InvalidHandle, RCLError
 from rclpy.publisher import Publisher
 
-#: How long the thread sleeps between two looks at the ring, s (1-2 records at 1 kHz).
-POLL_S = 0.001
+#: How long the thread sleeps between two looks at the ring by default, s.
+PUBLISH_PERIOD_S = 0.005
 #: How often the subscriber counts are looked up, s.
 COUNT_EVERY_S = 0.05
 
@@ -74,16 +78,22 @@ class CyclePublisher:
         :data:`CYCLE_TOPICS`
     :param serializer: the templates (joint names, frame of poses and wrenches)
     :param decimation: publish the records whose number is a multiple of this (>= 1)
+    :param period_s: how long the thread sleeps between two looks at the ring, s (the
+        ring must hold more than that: it holds seconds)
     :param running: returns False once the node's context is shut down (the thread ends)
     :raises StateRingError: the ring cannot be opened
     """
 
     def __init__(self, ring: str, publishers: Mapping[str, Publisher],
                  serializer: CycleSerializer, decimation: int = 1, *,
+                 period_s: float = PUBLISH_PERIOD_S,
                  running: Callable[[], bool] = lambda: True) -> None:
         """Attach to the ring (from its next record on); :meth:`start` starts the thread."""
         if decimation < 1:
             raise ValueError(f'decimation {decimation} must be 1 or more')
+        if not 0.0 < period_s <= COUNT_EVERY_S:
+            raise ValueError(f'publish period {period_s} s is outside (0, {COUNT_EVERY_S}] s')
+        self._period_s = period_s
         self._reader = RingReader(ring)
         self._topics: list[tuple[str, Publisher, Serializer]] = [
             (t.key, publishers[t.key], serializer.serializers[t.key]) for t in CYCLE_TOPICS]
@@ -127,13 +137,13 @@ class CyclePublisher:
 
     def _run(self) -> None:
         reader, counts, decimation = self._reader, self._counts, self._decimation
-        sleep, clock = time.sleep, time.monotonic
+        sleep, clock, period = time.sleep, time.monotonic, self._period_s
         next_count = 0.0
         active: list[tuple[int, Publisher, Serializer]] = []
         while self._go:
             now = clock()
             try:
-                if now >= next_count:
+                if now >= next_count - 0.5 * period:
                     active = self._active()
                     next_count = now + COUNT_EVERY_S
                 if not active:
@@ -151,7 +161,8 @@ class CyclePublisher:
                 self._fail(err)
             if not self._running():
                 return  # the node is shutting down: failures now are no news
-            sleep(POLL_S)
+            # Nobody subscribed: nothing to do until the next look at the counts.
+            sleep(period if active else max(period, next_count - clock()))
 
     def _fail(self, err: Exception) -> None:
         if self._running():

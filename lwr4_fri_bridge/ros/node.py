@@ -117,7 +117,7 @@ class BridgeNode(Node):
         self._publisher = CyclePublisher(
             self._ring.name, self._cycle_pubs, CycleSerializer(self._joint_names,
                                                                self._base_frame),
-            start.decimation, running=self.context.ok)
+            start.decimation, period_s=start.publish_period_s, running=self.context.ok)
         config = replace(start.loop, state_ring=self._ring.name)
         try:
             if start.loop_in_process:

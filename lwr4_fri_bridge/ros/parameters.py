@@ -24,6 +24,7 @@ from lwr4_fri_bridge.loop.ring import DEFAULT_SLOTS
 from lwr4_fri_bridge.motion import MotionLimits
 from lwr4_fri_bridge.realtime import LoopScheduling, plan_loop_scheduling, SCHEDULING_MODES
 from lwr4_fri_bridge.robot_types import N_JOINTS
+from lwr4_fri_bridge.ros.cycle_publisher import COUNT_EVERY_S, PUBLISH_PERIOD_S
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.exceptions import InvalidParameterValueException, ParameterUninitializedException
@@ -95,6 +96,9 @@ def _table() -> tuple[ParameterSpec, ...]:
         ParameterSpec('active_tool', FLANGE, 'the tool in use', run_time=True),
         ParameterSpec('joint_states_decimation', 1,
                       'publish the per-cycle topics every N cycles (N >= 1)', limits=(1, 1000)),
+        ParameterSpec('publish_period_s', PUBLISH_PERIOD_S,
+                      'the per-cycle topics leave in bursts this often, s',
+                      limits=(0.001, COUNT_EVERY_S)),
         ParameterSpec('speed_override', 1.0, 'speed override 0.01..1.0 for every motion',
                       run_time=True, limits=(0.01, 1.0)),
         ParameterSpec('max_joint_velocity', list(d.velocity),
@@ -157,6 +161,7 @@ class StartupValues:
     :param scheduling: where the loop process runs and at what priority (its values are
         in ``loop`` as well); with the loop in a thread, the node's threads stay anywhere
     :param ring_slots: records the state ring holds (a power of two)
+    :param publish_period_s: how often the per-cycle publisher looks at the ring, s
     """
 
     joint_names: tuple[str, ...]
@@ -167,6 +172,7 @@ class StartupValues:
     speed_override: float
     scheduling: LoopScheduling
     ring_slots: int
+    publish_period_s: float
 
 
 def declare_parameters(node: Node) -> None:
@@ -208,6 +214,7 @@ def read_startup(node: Node) -> StartupValues:
     ring_slots = int(p('state_ring_slots').value)
     if ring_slots < 16 or ring_slots & (ring_slots - 1):
         raise ConfigError(f'state_ring_slots {ring_slots} must be a power of two >= 16')
+    publish_period_s = float(p('publish_period_s').value)  # its declared range
     in_process = bool(p('loop_in_process').value)
     try:
         scheduling = plan_loop_scheduling(
@@ -230,7 +237,8 @@ def read_startup(node: Node) -> StartupValues:
         cpu_affinity=scheduling.loop_cpus,
         cpu_wake_latency_us=int(p('loop_cpu_wake_latency_us').value))
     return StartupValues(joint_names, tools, decimation, loop, in_process,
-                         float(p('speed_override').value), scheduling, ring_slots)
+                         float(p('speed_override').value), scheduling, ring_slots,
+                         publish_period_s)
 
 
 def read_tools(node: Node) -> ToolConfig:

@@ -50,7 +50,7 @@
     command_mode_timeout_s: 5.0     # a goal waits this long for command mode
     # The 1 kHz loop process and its scheduling (see msg_docs/ros_interface.md).
     loop_in_process: true
-    loop_scheduling: auto           # isolated from 4 CPUs on (own CPU, SCHED_FIFO), else shared
+    loop_scheduling: auto           # isolated from 2 CPUs on (own CPU, SCHED_FIFO), else shared
     loop_cpu: -1                    # -1: by loop_scheduling (isolated: the last usable CPU)
     loop_realtime_priority: -1      # SCHED_FIFO priority; 0: loop_nice; -1: by loop_scheduling
     loop_nice: -20

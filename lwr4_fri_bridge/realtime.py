@@ -47,8 +47,9 @@ def raise_priority(priority: int, nice: int = 0) -> str:
     return f'SCHED_FIFO priority {priority}'
 
 
-#: From this many usable CPUs on, ``auto`` gives the loop process a CPU of its own.
-ISOLATE_FROM_CPUS = 4
+#: From this many usable CPUs on, ``auto`` gives the loop process a CPU of its own (measured
+#: on a 2-vCPU VM: fewer missed answers and fallbacks than ``shared``, p99 halved).
+ISOLATE_FROM_CPUS = 2
 #: SCHED_FIFO priority of a loop process on a CPU of its own (above the interrupt threads
 #: of a PREEMPT_RT kernel, 50; the loop blocks on its socket, so it never starves them).
 ISOLATED_PRIORITY = 80
@@ -94,11 +95,10 @@ def plan_loop_scheduling(mode: str = 'auto', *, cpus: Iterable[int] | None = Non
 
     ``isolated``: the loop process alone on one CPU (``loop_cpu``, by default the last
     usable one, which takes fewer interrupts than CPU 0) at SCHED_FIFO, everything else
-    of the driver on the other CPUs. ``shared``: no pinning, normal scheduling at ``nice``:
-    on a 2-vCPU VM whose host stalls a vCPU now and then, a nice -20 task is woken on
-    whichever CPU has room, while a SCHED_FIFO task waits for the CPU it last ran on
-    (measured: ``msg_docs/ros_interface.md``, "Scheduling"). ``auto``: ``isolated`` from
-    :data:`ISOLATE_FROM_CPUS` usable CPUs on, else ``shared``.
+    of the driver on the other CPUs. ``shared``: no pinning, normal scheduling at ``nice``
+    (a nice -20 task is woken on whichever CPU has room; it is what a single CPU gets).
+    ``auto``: ``isolated`` from :data:`ISOLATE_FROM_CPUS` usable CPUs on, else ``shared``
+    (the figures behind it: ``msg_docs/ros_interface.md``, "Scheduling").
 
     :param cpus: the usable CPUs (default: this process's affinity)
     :param realtime_priority: SCHED_FIFO priority 1..99, 0 for none, -1 for the mode's

@@ -76,14 +76,16 @@ def test_loop_config_refuses_a_cpu_that_is_no_cpu_number():
         LoopConfig(cpu_affinity=(1, -1))
 
 
-def test_auto_isolates_the_loop_from_four_cpus_and_shares_below():
-    """>= 4 CPUs: the last one for the loop at SCHED_FIFO, the rest for the node."""
+def test_auto_isolates_the_loop_from_two_cpus_and_shares_one():
+    """>= 2 CPUs: the last one for the loop at SCHED_FIFO, the rest for the node."""
     big = plan_loop_scheduling('auto', cpus=range(8))
     assert (big.mode, big.loop_cpus, big.other_cpus) == ('isolated', (7,), (0, 1, 2, 3, 4, 5, 6))
     assert big.realtime_priority == ISOLATED_PRIORITY
     assert big.describe() == ('isolated: loop process on CPU 7 at SCHED_FIFO 80, the rest '
                               'on CPUs 0,1,2,3,4,5,6')
-    small = plan_loop_scheduling('auto', cpus=(0, 1))
+    two = plan_loop_scheduling('auto', cpus=(0, 1))
+    assert (two.mode, two.loop_cpus, two.other_cpus) == ('isolated', (1,), (0,))
+    small = plan_loop_scheduling('auto', cpus=(3,))
     assert (small.mode, small.realtime_priority, small.nice) == ('shared', 0, -20)
     assert small.loop_cpus == small.other_cpus == ()
     assert small.describe() == 'shared: loop process on any CPU at nice -20'

@@ -117,7 +117,7 @@ def _table() -> tuple[ParameterSpec, ...]:
                       limits=(0.01, 600.0)),
         ParameterSpec('loop_in_process', True, 'run the 1 kHz loop in its own process'),
         ParameterSpec('loop_scheduling', 'auto',
-                      'where the loop process runs: auto (isolated from 4 CPUs on, else '
+                      'where the loop process runs: auto (isolated from 2 CPUs on, else '
                       'shared), isolated (a CPU of its own at SCHED_FIFO), shared'),
         ParameterSpec('loop_cpu', -1, "the loop process's CPU; -1: by loop_scheduling",
                       limits=(-1, 4095)),

@@ -10,7 +10,6 @@ import os
 from pathlib import Path
 import re
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -22,6 +21,7 @@ from lwr4_fri_bridge.kinematics.pose import (kuka_from_matrix, matrix_from_kuka,
                                              quaternion_from_matrix)
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose, ns_from_time, time_from_ns
 from nav_msgs.srv import GetPlan
+from node_helpers import free_port, spin_until, stop_processes
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -46,12 +46,6 @@ NAMES = ['lwr_a1_joint', 'lwr_a2_joint', 'lwr_e1_joint', 'lwr_a3_joint', 'lwr_a4
          'lwr_a5_joint', 'lwr_a6_joint']
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(('127.0.0.1', 0))
-        return sock.getsockname()[1]
-
-
 class Bridge:
     """The simulator and the bridge node as processes, plus a client node in this process."""
 
@@ -62,7 +56,7 @@ class Bridge:
 
         :param node_log: write the node's stderr (its log) to this file
         """
-        port = _free_port()
+        port = free_port()
         env = dict(os.environ)
         remap = ['-r', f'__ns:={namespace}'] if namespace else []
         self.node_proc = subprocess.Popen(
@@ -120,12 +114,7 @@ class Bridge:
 
     def spin_until(self, predicate, timeout_s: float) -> bool:
         """Spin the client until ``predicate()``; False on timeout."""
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return bool(predicate())
+        return spin_until(self.executor, predicate, timeout_s)
 
     def spin_for(self, seconds: float) -> None:
         """Spin the client for a while."""
@@ -170,15 +159,7 @@ class Bridge:
         """Stop everything; never raises."""
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-        for proc in (self.node_proc, self.sim):
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        for proc in (self.node_proc, self.sim):
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        stop_processes((self.node_proc, self.sim))
 
 
 @pytest.fixture(scope='module')
@@ -603,7 +584,7 @@ def test_a_bad_parameter_stops_the_node_at_start_naming_it():
                           ('active_tool:=hammer', 'hammer')):
         result = subprocess.run(
             [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args', '-p', param,
-             '-p', f'fri_port:={_free_port()}', '-p', 'bind_address:=127.0.0.1'],
+             '-p', f'fri_port:={free_port()}', '-p', 'bind_address:=127.0.0.1'],
             capture_output=True, text=True, timeout=60)
         assert result.returncode == 1, result
         assert reason in result.stderr and 'Traceback' not in result.stderr, result.stderr
@@ -633,7 +614,7 @@ def test_ctrl_c_ends_the_node_and_its_loop_process_without_a_traceback(tmp_path)
     with log.open('w') as stderr:
         proc = subprocess.Popen(
             [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args',
-             '-p', f'fri_port:={_free_port()}', '-p', 'bind_address:=127.0.0.1'],
+             '-p', f'fri_port:={free_port()}', '-p', 'bind_address:=127.0.0.1'],
             stderr=stderr, start_new_session=True)
     try:
         deadline = time.monotonic() + 30.0

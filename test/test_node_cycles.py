@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -26,6 +25,7 @@ from lwr4_fri_bridge.loop.ring import RingReader
 from lwr4_fri_bridge.loop.ring_record import decode
 from lwr4_fri_bridge.ros.cycle_topics import (CYCLE_TOPICS, CycleSerializer, JOINT_STATE,
                                               POSE_STAMPED, resolve)
+from node_helpers import free_port, spin_until, stop_processes
 import pytest
 from rcl_interfaces.srv import GetParameters, SetParameters
 import rclpy
@@ -48,17 +48,11 @@ TYPES = {JOINT_STATE: JointState, POSE_STAMPED: PoseStamped,
 ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(('127.0.0.1', 0))
-        return sock.getsockname()[1]
-
-
 class Rig:
     """Node + simulator processes and a client node that subscribes raw."""
 
     def __init__(self, namespace: str, *params: str, topics=CYCLE_TOPICS) -> None:
-        port = _free_port()
+        port = free_port()
         self.node_name = f'{namespace}/lwr4_fri_bridge'
         args = [f'{p}' for param in ('fri_port:=' + str(port), 'bind_address:=127.0.0.1',
                                      *params) for p in ('-p', param)]
@@ -97,12 +91,7 @@ class Rig:
         return status, {kv.key: kv.value for kv in status.values}
 
     def spin_until(self, predicate, timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return bool(predicate())
+        return spin_until(self.executor, predicate, timeout_s)
 
     def call(self, srv_type, name: str, request):
         client = self.node.create_client(srv_type, f'{self.node_name}/{name}')
@@ -118,15 +107,7 @@ class Rig:
     def close(self) -> None:
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-        for proc in (self.node_proc, self.sim):
-            os.kill(proc.pid, signal.SIGCONT)
-            proc.send_signal(signal.SIGINT)
-        for proc in (self.node_proc, self.sim):
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        stop_processes((self.node_proc, self.sim))
 
 
 @pytest.fixture(scope='module')

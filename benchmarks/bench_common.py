@@ -31,10 +31,10 @@ import threading
 import time
 
 from lwr4_fri_bridge import SIM_MODULE
-from lwr4_fri_bridge.fri import protocol
+from lwr4_fri_bridge.fri import handshake, protocol
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.ring import RingReader
-from lwr4_fri_bridge.loop.ring_record import OFFSETS
+from lwr4_fri_bridge.loop.ring_record import INT_FIELDS, OFFSETS
 from lwr4_fri_bridge.realtime import CpuWakeLatency
 
 
@@ -82,11 +82,24 @@ def read_summary(sim: subprocess.Popen, summary: Path) -> dict:
     return json.loads(summary.read_text())
 
 
-def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1) -> dict:
+_MSR = protocol.field_offsets(protocol.MSR_FIELDS)
+_CMD = protocol.field_offsets(protocol.CMD_FIELDS)
+#: The KRC's command and its FRI offset (14 float32, one after the other).
+_KRC_COMMAND = struct.Struct('<14f')
+_JOINTS = struct.Struct('<7f')
+_INT32 = struct.Struct('<i')
+
+
+def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1,
+               command_mode: bool = False) -> dict:
     """
     Run the bare UDP echo against the simulator: the floor any remote is compared with.
 
     A minimal stdlib loop that patches the header of one prebuilt command and sends it back.
+    With ``command_mode`` it also asks the KRL program for command mode and answers with the
+    KRC's own command (``cmdJntPos + cmdJntPosFriOffset``: the arm holds still), asking
+    again after each fallback; the simulator's fallbacks are then what a remote as fast as
+    this one would suffer (``fallbacks``).
     """
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(('127.0.0.1', 0))
@@ -94,6 +107,13 @@ def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1) -> dict:
     tx = bytearray(protocol.encode_command(protocol.CommandPacket()))
     rx = bytearray(2048)
     pack_header = protocol.HEADER_STRUCT_LE.pack_into
+    krc = _MSR['data.cmdJntPos'][0]
+    phase = _MSR['krl.intData'][0] + 4 * (handshake.PHASE_INDEX - 1)
+    request = _CMD['krl.intData'][0] + 4 * (handshake.REQUEST_INDEX - 1)
+    joints = _CMD['cmd.jntPos'][0]
+    fault = handshake.KrlPhase.FAULT
+    if command_mode:
+        struct.pack_into('<I', tx, _CMD['cmd.cmdFlags'][0], protocol.CMD_JNTPOS)
     seq = 0
     sock.settimeout(0.2)
     cpu = CpuMeter(os.getpid())
@@ -107,6 +127,11 @@ def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1) -> dict:
             continue
         seq = protocol.seq_next(seq)
         pack_header(tx, 0, seq, rx[0] | rx[1] << 8, protocol.CMD_SIZE, protocol.DATAGRAM_ID_CMD)
+        if command_mode:
+            c = _KRC_COMMAND.unpack_from(rx, krc)
+            _JOINTS.pack_into(tx, joints, c[0] + c[7], c[1] + c[8], c[2] + c[9], c[3] + c[10],
+                              c[4] + c[11], c[5] + c[12], c[6] + c[13])
+            _INT32.pack_into(tx, request, _INT32.unpack_from(rx, phase)[0] != fault)
         sock.sendto(tx, source)
     sock.close()
     result = read_summary(sim, summary)
@@ -114,19 +139,24 @@ def echo_floor(seconds: float, summary: Path, cycle_ms: int = 1) -> dict:
     return result
 
 
+def fallbacks(summary: dict) -> int:
+    """Return how often the simulated KRC fell back to monitor mode by itself (a fault)."""
+    return sum(t['phase'] == 'FAULT' for t in summary['transitions'])
+
+
 class RingTap:
     """
-    Collects one float field of every record of a loop's state ring, in a thread.
+    Collects one number field of every record of a loop's state ring, in a thread.
 
     :param ring: the ring's name (``LoopClient.state_ring``)
-    :param field: a float field of :class:`~lwr4_fri_bridge.loop.messages.Snapshot`
+    :param field: an int or float field of :class:`~lwr4_fri_bridge.loop.messages.Snapshot`
     """
 
     def __init__(self, ring: str, field: str) -> None:
         """Attach and start reading every 50 ms (the ring holds seconds)."""
-        self.values: list[float] = []
+        self.values: list = []
         self._reader = RingReader(ring)
-        self._unpack = struct.Struct('<d').unpack_from
+        self._unpack = struct.Struct('<q' if field in INT_FIELDS else '<d').unpack_from
         self._offset = OFFSETS[field]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -139,7 +169,7 @@ class RingTap:
     def _take(self) -> None:
         self.values += [self._unpack(r, self._offset)[0] for r in self._reader.read()]
 
-    def close(self) -> list[float]:
+    def close(self) -> list:
         """Stop, take what is left and return the values (lost records: ``lost``)."""
         self._stop.set()
         self._thread.join()
@@ -187,11 +217,15 @@ def percentiles(values: list[float]) -> dict[str, float]:
 
 HEADER = (f'{"run":34s} {"median":>8s} {"p99":>8s} {"p99.9":>8s} {"max":>8s} '
           f'{"missed":>7s} {"cycles":>7s} {"cpu%":>6s} {"read med":>8s} {"read p99":>8s} '
-          f'{"overrun":>7s} {"krc cost":>8s} {"krc cpu":>7s}')
+          f'{"overrun":>7s} {"krc cost":>8s} {"krc cpu":>7s} {"fallb":>5s}')
 
 
 def row(name: str, summary: dict) -> str:
-    """Format one run: latency (us), misses, CPU, the KRC's read delay, overruns and cost."""
+    """
+    Format one run: latency (us), misses, CPU, the KRC's read delay, overruns and cost.
+
+    ``fallb``: how often the simulated KRC fell back to monitor mode by itself.
+    """
     lat = summary['latency_us']
     loop = summary['loop']
     read = loop['read_delay_us']
@@ -199,7 +233,7 @@ def row(name: str, summary: dict) -> str:
             f'{lat["max"]:8.1f} {summary["missed"]:7d} {summary["cycles_sent"]:7d} '
             f'{summary.get("cpu_percent", 0.0):6.1f} {read["median"]:8.1f} {read["p99"]:8.1f} '
             f'{loop["overruns"]:7d} {loop["cycle_cost_us"]["median"]:8.1f} '
-            f'{loop["cycle_cpu_us"]["median"]:7.1f}')
+            f'{loop["cycle_cpu_us"]["median"]:7.1f} {fallbacks(summary):5d}')
 
 
 def ratios(name: str, run: dict, floor: dict) -> str:

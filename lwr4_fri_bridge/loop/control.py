@@ -8,8 +8,8 @@ mailbox, decides the command (mirror the KRC outside command mode; otherwise the
 :class:`~lwr4_fri_bridge.loop.executor.MotionExecutor` steps the active motion and passes
 it through the command guard) and sends it. Only then does it do the bookkeeping that the
 answer does not depend on (:class:`~lwr4_fri_bridge.loop.snapshots.SnapshotMaker`) and hand
-the :class:`Snapshot` to the ``outlet`` (a latest-value slot, a deque or a socket: it must
-never block).
+the :class:`Snapshot` to the ``outlet`` (the transports write it into the state ring and
+queue goal updates: it must never block).
 
 States (:class:`LoopState`): WAITING for the KRC -> MONITOR (mirror) -> REQUESTING (asked
 the KRL program for command mode through ``$FRI_FRM_INT[1]``; still mirroring) ->

@@ -83,14 +83,16 @@ def _runs(rec: dict) -> list[np.ndarray]:
 
     A lost cycle splits a run, and so does a change between commanding and mirroring: in
     monitor mode or with the drives off the command mirrors the KRC's own (after a
-    fallback the KRC itself stops the arm).
+    fallback the KRC itself stops the arm). Each answer is judged by the measurement it
+    answers, as the loop saw it: a late answer to a command-mode measurement that arrives
+    after the KRC fell back still continues the commanded stream.
     """
     refl = rec['cmd_refl_seq'].astype(np.int64)
     seq = np.concatenate([[0], np.cumsum(np.diff(refl) & 0xFFFF)])
     q = rec['cmd_jnt_pos'].astype(np.float64)
-    power = dict(zip(rec['cycle_seq'].tolist(), rec['cycle_power'].tolist()))
-    executed = (rec['cmd_state'] == STATE_CMD) & np.array(
-        [power.get(r, 0) != 0 for r in rec['cmd_refl_seq'].tolist()])
+    commanded = {s: st == STATE_CMD and p != 0 for s, st, p in zip(
+        rec['cycle_seq'].tolist(), rec['cycle_state'].tolist(), rec['cycle_power'].tolist())}
+    executed = np.array([commanded.get(r, False) for r in refl.tolist()])
     breaks = np.where((np.diff(seq) != 1) | (np.diff(executed.astype(int)) != 0))[0] + 1
     return [q[idx] for idx in np.split(np.arange(len(seq)), breaks) if len(idx) >= 4]
 

@@ -109,8 +109,8 @@ def test_motion_status_before_anything_happened():
     assert status.message == 'waiting, idle; last goal: none'
     assert [(kv.key, kv.value) for kv in status.values] == [
         ('state', 'WAITING'), ('motion', 'IDLE'), ('active_goal', ''),
-        ('active_goal_stamp_ns', '0'), ('last_goal', ''), ('last_outcome', ''),
-        ('last_reason', ''), ('last_goal_stamp_ns', '0'), ('fault', '')]
+        ('active_goal_stamp_ns', '0'), ('active_reason', ''), ('last_goal', ''),
+        ('last_outcome', ''), ('last_reason', ''), ('last_goal_stamp_ns', '0'), ('fault', '')]
 
 
 def test_motion_status_reports_the_active_and_the_last_goal():
@@ -123,9 +123,18 @@ def test_motion_status_reports_the_active_and_the_last_goal():
                               '(superseded by goal 9)')
     assert _values(status) == {
         'state': 'COMMAND', 'motion': 'LINEAR', 'active_goal': 'move_linear',
-        'active_goal_stamp_ns': '222', 'last_goal': 'joint_command',
+        'active_goal_stamp_ns': '222', 'active_reason': 'linear', 'last_goal': 'joint_command',
         'last_outcome': 'CANCELLED', 'last_reason': 'superseded by goal 9',
         'last_goal_stamp_ns': '111', 'fault': ''}
+
+
+def test_motion_status_says_why_an_active_jog_does_not_move():
+    """A jog held at a limit says so in the message and in ``active_reason``."""
+    why = 'joint jog stopped: A1 at its upper end 168.0 deg (joint range minus the margin)'
+    active = GoalReport('jog/joint', GoalState.ACTIVE, why, 7)
+    status = motion_status(_snapshot(motion=MotionKind.JOG_JOINT), active, None, now_ns=NOW)
+    assert status.message == f'command, jog_joint ({why}); last goal: none'
+    assert _values(status)['active_reason'] == why
 
 
 def test_motion_status_warns_after_a_failure_or_refusal():

@@ -62,6 +62,7 @@ class MotionExecutor:
         self._leave_after_stop = False
         #: What the running motion is (IDLE for none, STOPPING while one is being stopped).
         self.kind = MotionKind.IDLE
+        self._blocked = ''  # why the running jog cannot move, as last reported
         #: The speed override every motion runs at, 0.01 .. 1.
         self.override = 1.0
         #: The active tool's name and flange -> TCP transform (12 floats, or None).
@@ -153,9 +154,19 @@ class MotionExecutor:
                 if result.holding:
                     self._on_guard_hold(result.message)
                     return q, False
-        if motion is not None and motion is self._motion and motion.done:
-            return q, self._finish(motion)
+        if motion is not None and motion is self._motion:
+            if motion.done:
+                return q, self._finish(motion)
+            if motion.blocked is not self._blocked:
+                self._report_blocked(motion.blocked)
         return q, False
+
+    def _report_blocked(self, blocked: str) -> None:
+        """Say on the active goal why the jog cannot move, or that it may move again."""
+        if blocked != self._blocked:
+            self._goals.report(self._goals.active, GoalStatus.ACTIVE,
+                               blocked or self.kind.name.lower())
+        self._blocked = blocked
 
     def start(self, request: Request) -> None:
         """Start (or re-target) the motion of a request in command mode, blending if allowed."""
@@ -267,6 +278,7 @@ class MotionExecutor:
     def _adopt(self, goal_id: int, motion: Motion, kind: MotionKind) -> None:
         self._motion = motion
         self.kind = kind
+        self._blocked = ''
         self._goals.activate(goal_id, kind.name.lower())
 
     def _stop(self, goal_id: int) -> None:
@@ -315,11 +327,10 @@ class MotionExecutor:
         kind, self.kind = self.kind, MotionKind.IDLE
         if kind is MotionKind.STOPPING:
             self._goals.end(GoalStatus.SUCCEEDED, 'stopped')
-        elif kind is MotionKind.JOG_CARTESIAN and motion.error:
-            # A Cartesian jog that halted (``blocked``) went as far as it could: not a failure.
-            self._goals.end(GoalStatus.SUCCEEDED, f'halted: {motion.error}')
-        elif motion.error:
-            self._goals.end(GoalStatus.FAILED, motion.error)
+        elif motion.error or motion.blocked:
+            # A jog that ended held at a limit, the reach or a singularity did not do what it
+            # was commanded: its goal fails with the reason, like a refused goal.
+            self._goals.end(GoalStatus.FAILED, motion.error or motion.blocked)
         else:
             self._goals.end(GoalStatus.SUCCEEDED, _DONE.get(kind, 'reached'))
         leave, self._leave_after_stop = self._leave_after_stop, False

@@ -45,6 +45,10 @@ class Motion(Protocol):
     def error(self) -> str:
         """Return why the motion stopped short of its goal ('' if it did not)."""
 
+    @property
+    def blocked(self) -> str:
+        """Return why a commanded motion cannot move on (a jog at a limit), else ''."""
+
     def step(self) -> Setpoint:
         """Advance one cycle and return the joint setpoint to command."""
 
@@ -89,6 +93,9 @@ class MotionBase:
     #: Whether a new motion may start from this one's setpoint while it moves (its ``v`` and
     #: ``a`` are exact derivatives of the commanded curve). Otherwise stop it first.
     can_blend = False
+
+    #: Why the motion cannot move although commanded (jogs set it), else ''.
+    blocked = ''
 
     _q: Sequence[float]
     _v: Sequence[float]

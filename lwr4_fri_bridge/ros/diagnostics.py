@@ -135,11 +135,15 @@ def motion_status(snap: Snapshot | None, active: GoalReport | None,
     msg = DiagnosticStatus(name=f'{node}: motion', hardware_id=HARDWARE_ID)
     failed = last is not None and last.state.failed
     msg.level = DiagnosticStatus.WARN if failed else DiagnosticStatus.OK
-    msg.message = (f'{state.name.lower()}, {motion.name.lower()}; last goal: '
+    doing = motion.name.lower()
+    if active is not None and active.reason and active.reason != doing:
+        doing += f' ({active.reason})'  # e.g. why a jog held at a limit does not move
+    msg.message = (f'{state.name.lower()}, {doing}; last goal: '
                    + (last.summary() if last else 'none'))
     values = {'state': state.name, 'motion': motion.name,
               'active_goal': active.what if active else '',
               'active_goal_stamp_ns': str(active.stamp_ns) if active else '0',
+              'active_reason': active.reason if active else '',
               **GoalReport.last_values(last),
               'fault': snap.fault if snap else ''}
     msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]

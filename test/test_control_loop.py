@@ -10,7 +10,6 @@ import os
 from pathlib import Path
 import signal
 import subprocess
-import sys
 import time
 
 from lwr4_fri_bridge.errors import (EndpointError, JointLimitError, KinematicsError,
@@ -27,6 +26,7 @@ from lwr4_fri_bridge.loop.transport import PROCESS_MODULE
 from lwr4_fri_bridge.motion import MotionLimits, stream_violations
 import numpy as np
 import pytest
+from sim_helpers import sim_command
 
 # 4 ms: the invariants hold at any cycle time, and on a shared 2-vCPU machine a 1 ms cycle
 # sees scheduling stalls long enough to miss two answers (the benchmarks measure 1 ms).
@@ -47,10 +47,9 @@ class Rig:
                        else LoopClient.in_process(config))
         self.record = tmp / 'record.npz'
         self.summary = tmp / 'summary.json'
-        self.sim = subprocess.Popen([
-            sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator',
-            '--remote', f'127.0.0.1:{self.client.address[1]}', '--cycle-ms', str(cycle_ms),
-            '--record', str(self.record), '--summary', str(self.summary), *sim_args])
+        self.sim = subprocess.Popen(sim_command(
+            self.client.address[1], cycle_ms, '--record', str(self.record),
+            '--summary', str(self.summary), *sim_args))
         self.client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)
 
     def finish(self) -> dict:
@@ -231,6 +230,33 @@ def _slerp(a, b, s):
     if omega < 1e-12:
         return a
     return (math.sin((1 - s) * omega) * a + math.sin(s * omega) * b) / math.sin(omega)
+
+
+def test_a_jog_held_at_a_joint_limit_says_so_and_its_goal_fails_with_the_reason(rig):
+    """While held at its range end the jog's goal says why; released, it fails with that."""
+    c = rig.client
+    goal = _goal_from(c, {0: 0.0})
+    goal = (math.radians(164.0),) + goal[1:]
+    assert c.move_joints(goal).wait(30) is GoalStatus.SUCCEEDED
+    handle = None
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline:
+        handle = c.jog_joints((0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        if 'upper end' in handle.reason:
+            break
+        time.sleep(0.02)
+    assert handle is not None and handle.status is GoalStatus.ACTIVE, handle
+    assert handle.reason.startswith('joint jog stopped: A1 at its upper end'), handle
+    assert handle.wait(10) is GoalStatus.FAILED
+    assert handle.reason.startswith('joint jog stopped: A1 at its upper end'), handle
+    assert c.latest().q_cmd[0] == pytest.approx(LIMITS.upper[0], abs=1e-6)
+    # Jogging away again works: a new goal that moves and ends normally.
+    for _ in range(10):
+        away = c.jog_joints((-0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        time.sleep(0.02)
+    assert away.wait(10) is GoalStatus.SUCCEEDED, away
+    assert c.latest().q_cmd[0] < LIMITS.upper[0] - 1e-3
+    assert_within_limits(rig.finish())
 
 
 def test_step_jogs_move_by_the_increment(rig):

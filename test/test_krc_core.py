@@ -275,6 +275,31 @@ def test_one_missed_answer_is_bridged_two_fall_back():
     assert remote.core.summary()['bridged'] >= 1
 
 
+def test_max_missed_in_row_bridges_that_many_then_falls_back():
+    """With --max-missed-in-row 3, three misses in a row are bridged, a fourth falls back."""
+    remote = FakeRemote(max_missed_in_row=3)
+    msr = remote.enter_command()
+    target = list(mirror_joint_position(msr))
+    step = 0.0005
+    for _ in range(5):
+        target[1] += step
+        msr = remote.cycle(target)
+    active = mirror_joint_position(msr)[1]
+    for k in range(1, 4):
+        msr = remote.cycle(answer=False)
+        assert msr.state == FriState.CMD
+        assert mirror_joint_position(msr)[1] == pytest.approx(active + k * step, abs=1e-6)
+    msr = remote.cycle(answer=False)
+    assert (phase(msr), reason(msr)) == (KrlPhase.FAULT, FallbackReason.MISSED_ANSWERS)
+
+
+def test_max_missed_in_row_is_checked():
+    """Out of 1..50 or not an integer: refused with the option's name."""
+    for bad in (0, 51, 2.0, True):
+        with pytest.raises(ValueError, match='--max-missed-in-row'):
+            SimulatorConfig(remote=REMOTE, max_missed_in_row=bad)
+
+
 def test_late_answers_count_as_missed():
     """An answer arriving after the next measurement is late, not answered."""
     remote = FakeRemote()

@@ -33,6 +33,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from sim_helpers import sim_command
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -65,9 +66,7 @@ class Bridge:
             stderr=node_log.open('w') if node_log else None)
         bridge = f'{namespace}{BRIDGE}'
         self.bridge = bridge
-        self.sim = subprocess.Popen(
-            [sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator', '--remote',
-             f'127.0.0.1:{port}', '--cycle-ms', str(CYCLE_MS), *sim_args], env=env)
+        self.sim = subprocess.Popen(sim_command(port, CYCLE_MS, *sim_args), env=env)
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = Node('test_client', context=self.context)

@@ -36,6 +36,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
+from sim_helpers import sim_command
 from std_srvs.srv import SetBool
 import yaml
 
@@ -59,9 +60,7 @@ class Rig:
         self.node_proc = subprocess.Popen(
             [sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args',
              '-r', f'__ns:={namespace}', *args], env=ENV)
-        self.sim = subprocess.Popen(
-            [sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator', '--remote',
-             f'127.0.0.1:{port}', '--cycle-ms', str(CYCLE_MS)], env=ENV)
+        self.sim = subprocess.Popen(sim_command(port, CYCLE_MS), env=ENV)
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = Node('cycles_client', context=self.context)

@@ -97,6 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
                    'delay the simulated controller')
     p.add_argument('--quality-hold-s', type=_finite, default=0.2, metavar='S',
                    help='quality must stay >= OK this long before friStart (default 0.2)')
+    p.add_argument('--max-missed-in-row', type=int, default=1, metavar='N',
+                   help='missed answers in a row bridged by extrapolating the last command '
+                   'before command mode falls back (1..50, default 1; the functional tests '
+                   'use more so that a stalled test machine does not end their goals)')
     faults = p.add_argument_group('fault injection')
     faults.add_argument('--drop-msr', type=_fraction, default=0.0, metavar='F',
                         help='lose this fraction of measurements')
@@ -143,7 +147,8 @@ def config_from_args(args: argparse.Namespace) -> SimulatorConfig:
         remote=args.remote, bind=args.bind, cycle_ms=args.cycle_ms, duration_s=args.duration_s,
         initial_joints_deg=(tuple(args.initial_joints_deg) if args.initial_joints_deg
                             else DEFAULT_INITIAL_JOINTS_DEG),
-        quality_hold_s=args.quality_hold_s, faults=FaultConfig(
+        quality_hold_s=args.quality_hold_s, max_missed_in_row=args.max_missed_in_row,
+        faults=FaultConfig(
             drop_msr=args.drop_msr, drop_cmd=args.drop_cmd, delay_ms=args.delay_ms,
             jitter_ms=args.jitter_ms, duplicate=args.duplicate, reorder=args.reorder,
             monitor_at_s=args.monitor_at, drives_off_at_s=args.drives_off_at,

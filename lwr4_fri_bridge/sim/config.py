@@ -86,6 +86,9 @@ class SimulatorConfig:
     :param duration_s: stop after this long, s (None: until stopped)
     :param initial_joints_deg: start pose, FRI order, deg
     :param quality_hold_s: how long quality must stay >= OK before friStart, s
+    :param max_missed_in_row: missed answers in a row that command mode bridges by
+        extrapolation before the program falls back (default 1, as strict as a KRC; more
+        only for functional tests on a loaded machine)
     :param faults: the fault injection options (network and KRC faults, their window
         and seed), validated by :class:`FaultConfig` itself
     :param record_path: write the command/cycle record (.npz) here at exit
@@ -101,6 +104,7 @@ class SimulatorConfig:
     duration_s: float | None = None
     initial_joints_deg: tuple[float, ...] = DEFAULT_INITIAL_JOINTS_DEG
     quality_hold_s: float = 0.2
+    max_missed_in_row: int = 1
     faults: FaultConfig = field(default_factory=FaultConfig)
     record_path: str | None = None
     summary_path: str | None = None
@@ -127,6 +131,10 @@ class SimulatorConfig:
             raise ValueError(f'--duration-s {self.duration_s} must be a positive time')
         if not (math.isfinite(self.quality_hold_s) and self.quality_hold_s >= 0.0):
             raise ValueError(f'--quality-hold-s {self.quality_hold_s} must be >= 0')
+        if isinstance(self.max_missed_in_row, bool) or not isinstance(
+                self.max_missed_in_row, int) or not 1 <= self.max_missed_in_row <= 50:
+            raise ValueError(f'--max-missed-in-row {self.max_missed_in_row!r} must be an '
+                             'integer in 1..50')
         if not 0 <= self.spin_us <= 1000:
             raise ValueError(f'spin_us {self.spin_us} is outside 0..1000')
         if not isinstance(self.faults, FaultConfig):

@@ -21,9 +21,10 @@ Rules it implements (spec sections 3.3-3.6; the inferred ones as chosen in
 * **Command mode.** The in-time answer to a measurement sent in command mode with the
   drives on is the command of the next cycle (``cmdJntPos`` = the position at friStart,
   ``cmdJntPosFriOffset`` = command - that position, so the mirror rule yields the active
-  command). One missed answer is bridged by extrapolating the last command one cycle;
-  the program falls back on more. Each command is checked against the datasheet limits
-  (:func:`check_command`); a violation is rejected and the program falls back.
+  command). A missed answer is bridged by extrapolating the last command one cycle, up
+  to ``max_missed_in_row`` in a row (default 1); the program falls back on more. Each
+  command is checked against the datasheet limits (:func:`check_command`); a violation
+  is rejected and the program falls back.
 * **Fallback.** The robot holds the last executed command, and that is the mirror value.
 * **Drives off.** ``power = 0``, the arm stays on its brakes, commands are ignored; the
   state stays CMD until the program reacts (``DRIVES_OFF``).
@@ -144,7 +145,8 @@ class KrcCore:
         self._cycle_s = config.cycle_s
         self._remote = config.remote_address()
         self._faults = FaultInjector(config.faults)
-        self._program = KrlProgram(quality_hold_s=config.quality_hold_s)
+        self._program = KrlProgram(quality_hold_s=config.quality_hold_s,
+                                   max_missed_in_row=config.max_missed_in_row)
         self._stats = LinkStats(self._cycle_s)
         q0 = config.initial_joints_rad
         self._arm = ArmModel(q0)
@@ -345,7 +347,7 @@ class KrcCore:
         active = self._active
         if candidate is None:
             # Missed answer: extrapolate the last command by one cycle (the program falls
-            # back if the next one is missed too).
+            # back after more than max_missed_in_row in a row).
             self.counters['bridged'] += 1
             lower, upper = self._limits.lower, self._limits.upper
             candidate = tuple(min(max(2.0 * a - p, lo), hi) for a, p, lo, hi in

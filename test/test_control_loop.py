@@ -377,6 +377,35 @@ def test_drives_off_fails_the_motion_and_drives_on_recovers(tmp_path):
     assert_within_limits(rec)
 
 
+def test_a_jog_before_command_mode_waits_for_it_or_ends_with_the_reason(tmp_path):
+    """
+    The KRC grants command mode 1.5 s after the request: a jog kept alive moves once it is
+    granted; a single jog command ends at its dead-man time, saying why, and moves nothing.
+    """
+    rig = Rig(tmp_path, ('--quality-hold-s', '1.5'))
+    try:
+        c = rig.client
+        q0 = np.array(c.latest().q_cmd)
+        once = c.jog_joints((0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        assert once.wait(10) is GoalStatus.FAILED
+        assert 'before command mode was granted' in once.reason, once
+        np.testing.assert_array_equal(np.array(c.latest().q_cmd), q0)
+        deadline = time.monotonic() + 20.0
+        held = None
+        while time.monotonic() < deadline:
+            held = c.jog_joints((0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0))
+            if c.latest().q_cmd[3] > q0[3] + 0.01:
+                break
+            time.sleep(0.02)
+        assert held is not None and held.status is GoalStatus.ACTIVE, held
+        assert held.wait(10) is GoalStatus.SUCCEEDED, held
+        assert c.latest().q_cmd[3] > q0[3] + 0.01
+        rec = rig.finish()
+    finally:
+        rig.close()
+    assert_within_limits(rec)
+
+
 def test_lost_duplicated_and_reordered_measurements_never_cause_a_jump(tmp_path):
     """With 1% of measurements lost, duplicated or reordered, the stream stays within limits."""
     rig = Rig(tmp_path, ('--drop-msr', '0.01', '--duplicate', '0.01', '--reorder', '0.01',

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import time
 
+from lwr4_fri_bridge import SIM_MODULE
 from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose
 from lwr4_fri_bridge.ros.goal_status import GoalState
@@ -51,7 +52,7 @@ def start_processes(port: int, env: dict[str, str], cycle_ms: int,
                     extra_sim: list[str] | None = None,
                     extra_params: list[str] | None = None) -> list[subprocess.Popen]:
     """Start the simulator and the bridge node (loopback only)."""
-    sim = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.sim.simulator',
+    sim = subprocess.Popen([sys.executable, '-m', SIM_MODULE,
                             '--remote', f'127.0.0.1:{port}', '--cycle-ms', str(cycle_ms)]
                            + (extra_sim or []), env=env)
     params = ['-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1']

@@ -379,6 +379,8 @@ def test_drives_off_fails_the_motion_and_drives_on_recovers(tmp_path):
 
 def test_a_jog_before_command_mode_waits_for_it_or_ends_with_the_reason(tmp_path):
     """
+    A jog that comes before command mode moves once granted, or ends saying why.
+
     The KRC grants command mode 1.5 s after the request: a jog kept alive moves once it is
     granted; a single jog command ends at its dead-man time, saying why, and moves nothing.
     """

@@ -1,6 +1,6 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
-"""The simulator command line of the end-to-end tests (loop, node, recorder)."""
+"""The simulator command line of the end-to-end tests (simulator, loop, node)."""
 
 from __future__ import annotations
 

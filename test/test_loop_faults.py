@@ -29,6 +29,7 @@ from lwr4_fri_bridge.sim.config import SimulatorConfig
 from lwr4_fri_bridge.sim.krc import CommandStatus
 from lwr4_fri_bridge.sim.simulator import RobotSimulator
 import numpy as np
+from process_helpers import pause
 import pytest
 from test_control_loop import assert_within_limits, CYCLE_MS, DT, STATE_CMD
 
@@ -234,7 +235,7 @@ def test_a_link_timeout_in_command_mode_brakes_jerk_limited_from_the_last_comman
     handle = c.move_joints(_goal_from(c.latest(), {0: 90.0}))
     c.wait_for(lambda s: s.motion is MotionKind.JOINT and abs(s.qd_est[0]) > 1.0, 10.0)
     sim = rig.sims[-1]
-    os.kill(sim.pid, signal.SIGSTOP)
+    pause(sim.pid)
     time.sleep(0.03)
     stop = c.stop()  # answered while the KRC is silent: the brake waits for the KRC
     assert stop.wait(1.0) is GoalStatus.SUCCEEDED and 'braked' in stop.reason, stop

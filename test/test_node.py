@@ -23,6 +23,7 @@ from lwr4_fri_bridge.ros.conversions import matrix_from_pose, ns_from_time, time
 from nav_msgs.srv import GetPlan
 from node_helpers import free_port, spin_until, stop_processes
 import numpy as np
+from process_helpers import pause
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
@@ -443,7 +444,7 @@ def test_status_and_diagnostics_go_on_while_the_krc_is_silent(tmp_path):
         assert b.status['active_goal_stamp_ns'] == str(stamp)
         client = b.node.create_client(Trigger, f'{b.bridge}/stop')
         assert client.wait_for_service(timeout_sec=10.0)
-        os.kill(b.sim.pid, signal.SIGSTOP)
+        pause(b.sim.pid)
         before = len(own_diagnostics())
         future = client.call_async(Trigger.Request())
         waiting = []  # (motion_status, /diagnostics received) after the KRC went silent

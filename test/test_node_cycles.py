@@ -26,6 +26,7 @@ from lwr4_fri_bridge.loop.ring_record import decode
 from lwr4_fri_bridge.ros.cycle_topics import (CYCLE_TOPICS, CycleSerializer, JOINT_STATE,
                                               POSE_STAMPED, resolve)
 from node_helpers import free_port, spin_until, stop_processes
+from process_helpers import pause
 import pytest
 from rcl_interfaces.srv import GetParameters, SetParameters
 import rclpy
@@ -130,10 +131,16 @@ def _ring_records(ring: str) -> dict[int, tuple[int, bytes]]:
 
 
 def test_every_cycle_reaches_every_topic_as_the_messages_rclpy_builds(rig):
-    """3 s at 4 ms: each topic got each record in order, the bytes of our templates."""
+    """
+    600 cycles at 4 ms: each topic got each record in order, the bytes of our templates.
+
+    The client takes what arrives until it has 600 of each (a loaded machine slows this
+    process down, not the node: the subscriptions queue 4 s), well within the ring's 16 s.
+    """
     for messages in rig.received.values():
         messages.clear()
-    rig.spin_until(lambda: False, 3.0)
+    assert rig.spin_until(lambda: min(map(len, rig.received.values())) >= 600, 30.0), {
+        key: len(got) for key, got in rig.received.items()}
     records = _ring_records(rig.ring)
     serializer = CycleSerializer(NAMES, FRAME)
     for topic in CYCLE_TOPICS:
@@ -141,7 +148,7 @@ def test_every_cycle_reaches_every_topic_as_the_messages_rclpy_builds(rig):
         msgtype = TYPES[topic.msgtype]
         stamps = [_stamp(deserialize_message(data, msgtype)) for data in got]
         numbers = [records[s][0] for s in stamps]
-        assert len(numbers) > 500, topic.key
+        assert len(numbers) >= 600, topic.key
         assert numbers == list(range(numbers[0], numbers[0] + len(numbers))), topic.key
         for data, stamp in zip(got, stamps):
             record = memoryview(records[stamp][1])
@@ -164,11 +171,11 @@ def test_cycles_lost_between_the_loop_and_the_publisher_are_counted(tmp_path):
     """
     stalled = Rig('/stalled', 'state_ring_slots:=16', topics=CYCLE_TOPICS[:1])
     try:
-        os.kill(stalled.node_proc.pid, signal.SIGSTOP)
+        pause(stalled.node_proc.pid)
         time.sleep(0.5)
         os.kill(stalled.node_proc.pid, signal.SIGCONT)
         stalled.spin_until(lambda: False, 0.5)
-        os.kill(stalled.sim.pid, signal.SIGSTOP)  # no more cycles
+        pause(stalled.sim.pid)  # no more cycles
         head = _wait_for_head(stalled.ring)
         stalled.diagnostics.clear()
         assert stalled.spin_until(lambda: len(stalled.diagnostics) >= 2, 5.0)

@@ -14,6 +14,7 @@ import threading
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lwr4_fri_bridge.loop.ring import StateRing
 from lwr4_fri_bridge.ros.cycle_topics import CYCLE_TOPICS, ring_metadata
+from process_helpers import pause
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -188,7 +189,7 @@ def test_the_ring_is_found_through_the_node_and_the_duration_ends_the_recording(
 @pytest.mark.parametrize('rig', [16], indirect=True)
 def test_cycles_a_stalled_recorder_missed_are_counted_in_the_bag(rig, tmp_path):
     recorder = rig.start_recorder('-o', str(tmp_path / 'bag'), '--ring', rig.ring.name)
-    recorder.send_signal(signal.SIGSTOP)
+    pause(recorder.pid)
     assert rig.writer.command('write 100 0') == 100
     recorder.send_signal(signal.SIGCONT)
     recorder.send_signal(signal.SIGINT)

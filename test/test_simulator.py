@@ -23,6 +23,7 @@ from lwr4_fri_bridge.robot_types import FriQuality, FriState, LWR4_LIMITS
 from lwr4_fri_bridge.sim.simulator import RobotSimulator, SimulatorConfig
 import numpy as np
 import pytest
+from sim_helpers import FUNCTIONAL_MISSED_IN_ROW
 
 SIM = [sys.executable, '-m', SIM_MODULE]
 START_TIMEOUT_S = 20.0  # interpreter and numpy start-up on a loaded machine
@@ -150,8 +151,9 @@ def launch(endpoint, tmp_path):
 
     def _launch(*args: str) -> SimProcess:
         summary = tmp_path / f'summary{len(procs)}.json'
+        # The remote here is this test process: bridge its stalls (see sim_helpers).
         cmd = SIM + ['--remote', f'127.0.0.1:{endpoint.address[1]}', '--summary',
-                     str(summary), *args]
+                     str(summary), '--max-missed-in-row', str(FUNCTIONAL_MISSED_IN_ROW), *args]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                 text=True)
         procs.append(proc)

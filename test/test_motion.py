@@ -313,6 +313,19 @@ def test_stream_targets_are_followed_smoothly(period):
     assert motion.done and motion.tracking
 
 
+def test_a_stream_started_from_a_moving_setpoint_blends_and_follows():
+    """A stream that takes over a moving joint motion continues its curve, then follows."""
+    target = [0.2, 0.5, 0.3, -1.2, 0.4, 0.8, 0.2]
+
+    def make_stream(m):
+        stream = JointStream(LIMITS, DT, m.setpoint)
+        stream.set_target(target)
+        return stream
+    motion, stream = run_chain(JointMotion(LIMITS, DT, Q0, GOAL), 300, make_stream)
+    np.testing.assert_allclose(stream[-1], target, atol=1e-9)
+    assert motion.done and not motion.error
+
+
 def test_stream_with_a_jump_and_beyond_the_range():
     """A step in the stream and targets beyond the range: within limits, clamped, settles."""
     motion = JointStream(LIMITS, DT, Q0)

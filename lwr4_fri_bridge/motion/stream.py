@@ -63,6 +63,9 @@ class JointStream(JointMotionBase):
                  start: Setpoint | Sequence[float] | FloatArray, *,
                  override: float = 1.0, timeout_s: float = 0.1) -> None:
         """Set up at ``start``; nothing moves before the first target."""
+        # What stop() touches: the base class stops a start that is not at rest.
+        self._tracking = False              # True: command = reference + error
+        self._queue: list[tuple[list[float], int]] = []  # waypoints (q, cycles) not yet used
         super().__init__(limits, dt, start, override=override)
         if not (math.isfinite(timeout_s) and timeout_s >= self.dt):
             raise ValueError(f'timeout_s must be at least one cycle ({self.dt} s), '
@@ -71,7 +74,6 @@ class JointStream(JointMotionBase):
         self._timeout_steps = max(1, int(round(self.timeout_s / self.dt)))
         self._cycle = 0                     # time index of the commanded state
         self._last_arrival = -1 - self._timeout_steps
-        self._queue: list[tuple[list[float], int]] = []  # waypoints (q, cycles) not yet used
         # Reference segment: from r0 to r1 over n cycles starting at cycle k0 (n = 0: rest).
         self._r0: list[float] = list(self._planner.q)
         self._r1: list[float] = list(self._planner.q)
@@ -85,7 +87,6 @@ class JointStream(JointMotionBase):
         self._err.on_adopt = self._end_line_stop
         self._reach: tuple[float, ...] = ()
         self._update_reach()
-        self._tracking = False              # True: command = reference + error
         self._viable = True                 # the reference segment may be tracked
         self.clamped = 0
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 import re
+import signal
 import sys
 import time
 
@@ -400,29 +401,49 @@ def main(args: list[str] | None = None) -> None:
     """
     for path in _params_files(sys.argv if args is None else args):
         _check_params_file(path)
+    interrupted = _take_interrupts()
     try:
         rclpy.init(args=args)
     except RCLError as err:  # e.g. a params file that does not exist or is not YAML
         raise SystemExit(f'lwr4_bridge: cannot start: {_rcl_text(err)}') from None
+    if interrupted:
+        rclpy.try_shutdown()
+        return
     node = None
     try:
         node = BridgeNode()
         executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS)
         executor.add_node(node)
         executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     except (BridgeError, ValueError, ParameterException) as err:
         if node is not None:
             raise
         raise SystemExit(f'lwr4_bridge: {err}') from None
+    except RCLError:
+        if rclpy.ok():
+            raise
+        # Ctrl-C while the node was being built: rclpy shut the context under it.
     finally:
-        try:
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-        except KeyboardInterrupt:  # a second Ctrl-C while shutting down
-            pass
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _take_interrupts() -> list[int]:
+    """
+    Make SIGINT only end the spin; return the list it appends to (signals before rclpy.init).
+
+    rclpy's own handler shuts the context down (the spin returns, the node closes in order)
+    and then calls the Python handler it found. Python's default one raises
+    KeyboardInterrupt wherever the main thread is, e.g. in the executor's thread pool as it
+    starts a worker: that worker is never told to end, and the process hangs at exit. This
+    handler raises nothing; it notes signals that come before rclpy's handler is in place.
+    """
+    seen: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, _frame: seen.append(signum))
+    return seen
 
 
 def _params_files(argv: list[str]) -> list[str]:

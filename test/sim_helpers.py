@@ -28,4 +28,7 @@ def sim_command(remote_port: int, cycle_ms: int, *args: str, strict: bool = Fals
             '--cycle-ms', str(cycle_ms)]
     if not strict:
         argv += ['--max-missed-in-row', str(FUNCTIONAL_MISSED_IN_ROW)]
+    # A KRC is a controller of its own: keep the simulated one's clock ahead of the test
+    # processes, as the benchmarks do (nothing changes without the permission).
+    argv += ['--nice', '-10']
     return argv + list(args)

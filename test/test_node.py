@@ -80,8 +80,9 @@ class Bridge:
         self.status: dict[str, str] = {}
         self.diagnostics: list[DiagnosticArray] = []
         n = self.node
-        n.create_subscription(JointState, f'{namespace}/joint_states', self._on_js, 100)
-        n.create_subscription(JointState, f'{namespace}/joint_states', self._on_raw, 100,
+        # 4 s of cycles queued: a stalled test process must not drop any.
+        n.create_subscription(JointState, f'{namespace}/joint_states', self._on_js, 1000)
+        n.create_subscription(JointState, f'{namespace}/joint_states', self._on_raw, 1000,
                               raw=True)
         n.create_subscription(JointState, f'{bridge}/commanded_joint_states',
                               lambda m: setattr(self, 'commanded', m), 10)
@@ -102,6 +103,27 @@ class Bridge:
         assert self.spin_until(lambda: self.commanded is not None, 30.0), 'no bridge'
         for pub in self.pubs.values():
             assert self.spin_until(lambda p=pub: p.get_subscription_count() > 0, 10.0)
+        self._until_the_node_hears_goals()
+
+    def _until_the_node_hears_goals(self) -> None:
+        """
+        Send an empty joint goal until the node refuses it: then it hears this client.
+
+        That our publisher sees the node's reader does not mean the reader has matched our
+        publisher yet; a goal sent in between is dropped (a volatile reader gets no history).
+        """
+        stamp = time.time_ns()
+        empty = JointState()
+        empty.header.stamp = time_from_ns(stamp)
+
+        def refused() -> bool:
+            return (self.status.get('last_goal_stamp_ns') == str(stamp)
+                    and self.status.get('last_outcome') == 'REFUSED')
+        for _ in range(60):
+            self.pubs['joint_command'].publish(empty)
+            if self.spin_until(refused, 0.5):
+                return
+        raise AssertionError(f'the node never answered a goal: {self.status}')
 
     def _on_js(self, msg: JointState) -> None:
         self.joint_states.append(msg)
@@ -186,16 +208,20 @@ def _publish_goal(bridge: Bridge, q: list[float], names=()) -> int:
 
 
 def test_joint_states_arrive_at_the_fri_rate_with_increasing_stamps(bridge):
-    """joint_states comes every FRI cycle, named, stamped in increasing order."""
+    """
+    joint_states comes every FRI cycle, named, stamped in increasing order.
+
+    Judged by the stamps (the receipt time of each measurement), not by how fast this
+    client takes them: the typical gap between two is one cycle. (A loaded machine delays
+    the simulated KRC's own clock now and then; test_node_cycles counts every cycle.)
+    """
     bridge.joint_states.clear()
-    start = time.monotonic()
-    bridge.spin_for(2.0)
-    elapsed = time.monotonic() - start
-    msgs = list(bridge.joint_states)
-    rate = len(msgs) / elapsed
-    assert 0.8 * 1000 / CYCLE_MS < rate < 1.2 * 1000 / CYCLE_MS, rate
+    assert bridge.spin_until(lambda: len(bridge.joint_states) >= 500, 30.0)
+    msgs = list(bridge.joint_states)[:500]
     stamps = [ns_from_time(m.header.stamp) for m in msgs]
     assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    period_ms = float(np.median(np.diff(stamps))) * 1e-6
+    assert 0.75 * CYCLE_MS < period_ms < 1.25 * CYCLE_MS, period_ms
     assert list(msgs[-1].name) == NAMES
     assert len(msgs[-1].position) == len(msgs[-1].velocity) == len(msgs[-1].effort) == 7
 

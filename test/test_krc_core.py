@@ -253,16 +253,21 @@ def test_position_limit_fallback_near_the_end_stop():
     assert msr.cmd_jnt_pos[0] <= LWR4_LIMITS.upper[0]
 
 
-def test_one_missed_answer_is_bridged_two_fall_back():
-    """One miss extrapolates the last command; a second in a row gives MISSED_ANSWERS."""
-    remote = FakeRemote()
+def _moving_a2(remote: FakeRemote, step: float) -> tuple[list[float], float]:
+    """Enter command mode and move A2 by ``step`` per cycle for 5 cycles; (target, A2 now)."""
     msr = remote.enter_command()
     target = list(mirror_joint_position(msr))
-    step = 0.0005
     for _ in range(5):
         target[1] += step
         msr = remote.cycle(target)
-    active = mirror_joint_position(msr)[1]
+    return target, mirror_joint_position(msr)[1]
+
+
+def test_one_missed_answer_is_bridged_two_fall_back():
+    """One miss extrapolates the last command; a second in a row gives MISSED_ANSWERS."""
+    remote = FakeRemote()
+    step = 0.0005
+    target, active = _moving_a2(remote, step)
     msr = remote.cycle(answer=False)  # the bridged cycle: extrapolated by one step
     assert msr.state == FriState.CMD
     assert mirror_joint_position(msr)[1] == pytest.approx(active + step, abs=1e-6)
@@ -278,13 +283,8 @@ def test_one_missed_answer_is_bridged_two_fall_back():
 def test_max_missed_in_row_bridges_that_many_then_falls_back():
     """With --max-missed-in-row 3, three misses in a row are bridged, a fourth falls back."""
     remote = FakeRemote(max_missed_in_row=3)
-    msr = remote.enter_command()
-    target = list(mirror_joint_position(msr))
     step = 0.0005
-    for _ in range(5):
-        target[1] += step
-        msr = remote.cycle(target)
-    active = mirror_joint_position(msr)[1]
+    _, active = _moving_a2(remote, step)
     for k in range(1, 4):
         msr = remote.cycle(answer=False)
         assert msr.state == FriState.CMD

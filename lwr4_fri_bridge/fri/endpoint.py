@@ -261,6 +261,10 @@ class FriEndpoint:
         """Set ``cmdFlags`` (change it only in monitor mode, as friremote.h requires)."""
         protocol.CMD_FLAGS.codec.pack_into(self._tx, protocol.CMD_FLAGS.offset, flags)
 
+    def set_command_fields(self, span: protocol.FieldSpan, values: tuple[float, ...]) -> None:
+        """Pack ``values`` at ``span`` of every following command (e.g. the impedance fields)."""
+        span.codec.pack_into(self._tx, span.offset, *values)
+
     # -- the exchange ---------------------------------------------------------------
     def recv(self, timeout_s: float | None) -> MeasurementPacket | None:
         """

@@ -15,6 +15,9 @@ numbers.
   monitor mode (reset to NONE when a new request is accepted).
 * ``$FRI_TO_INT[SESSIONS_INDEX]``: how many times the program called ``friStart``.
 * ``$FRI_TO_INT/REA/BOOL[ECHO_INDEX]`` echo ``$FRI_FRM_INT/REA/BOOL[ECHO_INDEX]``.
+* ``$FRI_FRM_INT[STRATEGY_INDEX]`` (remote -> KRL): the control strategy wanted, 10/20/30
+  (0: keep the one committed). The program commits it only in monitor mode.
+* ``$FRI_TO_INT[STRATEGY_ECHO_INDEX]``: the strategy committed (``$STIFFNESS.STRATEGY``).
 """
 
 from __future__ import annotations
@@ -29,6 +32,10 @@ PHASE_INDEX = 1
 REASON_INDEX = 2
 #: ``$FRI_TO_INT[3]``: number of ``friStart`` calls so far (command-mode sessions).
 SESSIONS_INDEX = 3
+#: ``$FRI_FRM_INT[2]``: the strategy the remote wants (10, 20, 30; 0 keeps the current one).
+STRATEGY_INDEX = 2
+#: ``$FRI_TO_INT[4]``: the strategy the program committed last (``$STIFFNESS.STRATEGY``).
+STRATEGY_ECHO_INDEX = 4
 #: Index 16 of each user-data type is echoed back (``$FRI_TO_x[16] = $FRI_FRM_x[16]``).
 ECHO_INDEX = 16
 
@@ -79,3 +86,13 @@ class FallbackReason(enum.IntEnum):
     PROGRAM_END = 8
     #: The real KRC fell back for a reason KRL cannot see (limits, missed answers).
     KRC_FALLBACK = 9
+    #: ``cmdFlags`` changed during command mode ("cmdFlags changed during cmd mode").
+    CMD_FLAGS_CHANGED = 10
+    #: ``cmdFlags`` hold a bit the active strategy does not allow.
+    CMD_FLAGS_INVALID = 11
+    #: A set-point that does not match the KRC's state ("FRI interpolation error", "cmd.cartPos
+    #: not properly initialized"): jntPos or cartPos far from the KRC's command at friStart,
+    #: or cartPos not a rigid frame.
+    SETPOINT_NOT_INITIALISED = 12
+    #: Stiffness, damping or an additional torque/wrench outside its range.
+    GAIN_LIMIT = 13

@@ -16,9 +16,10 @@ The simulated LWR4+: a stiff joint position servo plus the data a KRC reports (p
   ``i + 2`` (the flange for the last link). ``gravity`` is the joint torque that holds the
   arm against gravity (the gradient of the potential energy), ``massMatrix`` is
   ``sum m J_c^T J_c`` plus a reflected rotor inertia on the diagonal, and ``msrJntTrq`` is
-  gravity plus a servo term ``K (q_cmd - q_msr)``.
-  External torques are zero. Pose and Jacobian are exact every cycle; the model terms are
-  refreshed every 10 ms while the arm moves (at 2 rad/s that is at most 0.5 Nm off).
+  gravity plus a servo term ``K (q_cmd - q_msr)`` (in the impedance strategies of
+  :mod:`~lwr4_fri_bridge.sim.impedance`, gravity plus the impedance law's torque). Pose and
+  Jacobian are exact every cycle; the model terms are refreshed every 10 ms while the arm
+  moves (at 2 rad/s that is at most 0.5 Nm off).
 * **Temperatures.** 30 degC plus a slow first-order rise with the square of the torque.
 
 Every value is a tuple that is handed on unchanged (the same object) while it stands still,
@@ -241,20 +242,19 @@ class ArmModel:
             # where they are until the command changes.
             self._settled_on, self._settled_dt = q_cmd, dt_s
 
-    def data(self, q_cmd: tuple[float, ...], dt_s: float) -> ArmData:
-        """
-        Compute the measured data of the current state.
+    def place(self, q: tuple[float, ...]) -> None:
+        """Put the joints at ``q`` (rad): the impedance strategies move the arm themselves."""
+        if q != self.q:
+            self.q = q
+        self._settled_on = None
 
-        The pose and the Jacobian are exact every cycle. The model terms (gravity, mass
-        matrix) are refreshed every ``MODEL_PERIOD_S`` while the arm moves and the
-        temperatures every ``THERMAL_PERIOD_S``, as a KRC's slower model loop would: this
-        keeps a moving cycle cheap. What did not change is not recomputed.
+    def model(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        """Return the flange pose (12), wire Jacobian (42) and mass matrix (49) of the arm now."""
+        self._refresh()
+        return self._kin[0], self._kin[1], self._model[1]
 
-        :param q_cmd: the KRC's total joint command, rad (for the servo torque)
-        :param dt_s: cycle time, s
-        """
+    def _refresh(self) -> None:
         key = self.q
-        self._clock_s += dt_s
         if key != self._kin_q:
             self._frames = link_frames(key)
             self._kin = (chain.flange_rows(key), wire_jacobian(self._frames))
@@ -265,10 +265,32 @@ class ArmModel:
             self._model = (tuple(gravity.tolist()), tuple(mass.ravel().tolist()))
             self._model_q = key
             self._model_s = self._clock_s
+
+    def data(self, q_cmd: tuple[float, ...], dt_s: float,
+             motor: tuple[float, ...] | None = None) -> ArmData:
+        """
+        Compute the measured data of the current state.
+
+        The pose and the Jacobian are exact every cycle. The model terms (gravity, mass
+        matrix) are refreshed every ``MODEL_PERIOD_S`` while the arm moves and the
+        temperatures every ``THERMAL_PERIOD_S``, as a KRC's slower model loop would: this
+        keeps a moving cycle cheap. What did not change is not recomputed.
+
+        :param q_cmd: the KRC's total joint command, rad (for the servo torque)
+        :param dt_s: cycle time, s
+        :param motor: the impedance law's joint torque, Nm, instead of the servo term
+        """
+        key = self.q
+        self._clock_s += dt_s
+        self._refresh()
         cart, jac_rows = self._kin
         grav, mass_rows = self._model
         inputs = self._torque_inputs
-        if key is not inputs[0] or grav is not inputs[2] or q_cmd != inputs[1]:
+        if motor is not None:
+            self._torque = tuple([min(max(g + m, -t), t)
+                                  for g, m, t in zip(grav, motor, self._limits.torque)])
+            self._torque_inputs = (None, None, None)
+        elif key is not inputs[0] or grav is not inputs[2] or q_cmd != inputs[1]:
             k = SERVO_STIFFNESS_NM_PER_RAD
             self._torque = tuple([min(max(g + k * (c - m), -t), t)
                                   for g, c, m, t in zip(grav, q_cmd, key, self._limits.torque)])

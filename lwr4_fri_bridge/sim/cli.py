@@ -17,11 +17,13 @@ import gc
 import math
 import signal
 import sys
+from typing import Callable
 
 from lwr4_fri_bridge.realtime import raise_priority
 from lwr4_fri_bridge.sim.config import (DEFAULT_INITIAL_JOINTS_DEG, MAX_CYCLE_MS, MIN_CYCLE_MS,
                                         parse_host_port, SimulatorConfig)
 from lwr4_fri_bridge.sim.faults import FaultConfig
+from lwr4_fri_bridge.sim.loads import parse_push, parse_push_wrench
 from lwr4_fri_bridge.sim.simulator import RobotSimulator
 
 _PROG = 'lwr4_fri_sim'
@@ -70,6 +72,16 @@ def _cycle(text: str) -> int:
     if not MIN_CYCLE_MS <= value <= MAX_CYCLE_MS:
         raise argparse.ArgumentTypeError(f'{value} is outside {MIN_CYCLE_MS}..{MAX_CYCLE_MS}')
     return value
+
+
+def _typed(parse: Callable[[str], object]) -> Callable[[str], object]:
+    """Turn a parser's ValueError into an argparse error."""
+    def parsed(text: str) -> object:
+        try:
+            return parse(text)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+    return parsed
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -126,6 +138,15 @@ def build_parser() -> argparse.ArgumentParser:
                         help='switch the drives on again at S seconds')
     faults.add_argument('--seed', type=int, default=0, metavar='N',
                         help='seed of the random faults (default 0)')
+    loads = p.add_argument_group('external loads (moving the arm in the impedance strategies)')
+    loads.add_argument('--push', type=_typed(parse_push), action='append', default=[],
+                       metavar='JOINT=NM@T0-T1',
+                       help='external torque on a joint from T0 to T1 s, e.g. A3=5.0@3-4 '
+                       '(repeatable)')
+    loads.add_argument('--push-wrench', type=_typed(parse_push_wrench), action='append',
+                       default=[], metavar='FX,FY,FZ,TX,TY,TZ@T0-T1',
+                       help='external wrench at the flange, base frame, N and Nm, from T0 to '
+                       'T1 s (repeatable)')
     out = p.add_argument_group('output')
     out.add_argument('--record', default=None, metavar='PATH',
                      help='at exit, write every command and cycle to this .npz')
@@ -155,7 +176,8 @@ def config_from_args(args: argparse.Namespace) -> SimulatorConfig:
             drives_on_at_s=args.drives_on_at, faults_from_s=args.faults_from,
             faults_until_s=args.faults_until, seed=args.seed),
         record_path=args.record, summary_path=args.summary,
-        allow_non_loopback=args.allow_non_loopback)
+        allow_non_loopback=args.allow_non_loopback,
+        pushes=tuple(args.push) + tuple(args.push_wrench))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,6 +20,7 @@ import socket
 
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, LWR4_LIMITS, N_JOINTS
 from lwr4_fri_bridge.sim.faults import FaultConfig
+from lwr4_fri_bridge.sim.loads import Push
 
 DEFAULT_REMOTE = ('127.0.0.1', 49938)
 DEFAULT_BIND = ('127.0.0.1', 0)
@@ -96,6 +97,7 @@ class SimulatorConfig:
     :param record: keep the record in memory even without ``record_path``
     :param allow_non_loopback: allow addresses outside 127.0.0.0/8
     :param spin_us: busy-wait this long before each deadline, us (0: sleep only)
+    :param pushes: external loads on a schedule (``--push``, ``--push-wrench``)
     """
 
     remote: tuple[str, int] = DEFAULT_REMOTE
@@ -111,6 +113,7 @@ class SimulatorConfig:
     record: bool = False
     allow_non_loopback: bool = False
     spin_us: int = 100
+    pushes: tuple[Push, ...] = ()
 
     def __post_init__(self) -> None:
         """Check every option; raise ValueError naming the first bad one."""
@@ -137,6 +140,8 @@ class SimulatorConfig:
                              'integer in 1..50')
         if not 0 <= self.spin_us <= 1000:
             raise ValueError(f'spin_us {self.spin_us} is outside 0..1000')
+        if not all(isinstance(p, Push) for p in self.pushes):
+            raise ValueError(f'pushes must be Push values, got {self.pushes!r}')
         if not isinstance(self.faults, FaultConfig):
             raise ValueError(f'faults must be a FaultConfig, got {self.faults!r}')
         self._check_joints()

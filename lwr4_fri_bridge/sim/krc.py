@@ -32,7 +32,6 @@ Rules it implements (spec sections 3.3-3.6; the inferred ones as chosen in
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 import enum
 from typing import NamedTuple
 
@@ -40,23 +39,24 @@ from lwr4_fri_bridge.errors import ProtocolError
 from lwr4_fri_bridge.fri import handshake, protocol
 from lwr4_fri_bridge.fri.handshake import FallbackReason, KrlPhase
 from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket
-from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState, JointLimits, LWR4_LIMITS
+from lwr4_fri_bridge.fri.strategy import control_of, ImpedanceFields, Strategy
+from lwr4_fri_bridge.kinematics.frames import relative_frame
+from lwr4_fri_bridge.robot_types import FriQuality, FriState, LWR4_LIMITS
 from lwr4_fri_bridge.sim.arm_model import ArmModel, CommandFrames
+from lwr4_fri_bridge.sim.command_checks import (check_command, LimitCheck,  # noqa: F401
+                                                POSITION_TOLERANCE_RAD, SPEED_TOLERANCE_RAD,
+                                                StrategyGate)
 from lwr4_fri_bridge.sim.config import SimulatorConfig
 from lwr4_fri_bridge.sim.faults import FaultInjector
+from lwr4_fri_bridge.sim.impedance_arm import commanded_fields, ImpedanceArm
 from lwr4_fri_bridge.sim.krl_program import KrlProgram, ProgramInputs, Transition
 from lwr4_fri_bridge.sim.link_stats import LinkSnapshot, LinkStats
+from lwr4_fri_bridge.sim.loads import ExternalLoads
 from lwr4_fri_bridge.sim.report import CommandRow, CycleRow, Histogram, Recorder, Recording
 
-#: Slack on the position limits for float32 rounding, rad.
-POSITION_TOLERANCE_RAD = 1e-6
-#: Slack on the per-cycle step limit for float32 rounding of two values, rad.
-SPEED_TOLERANCE_RAD = 1e-6
 #: How far back a reflected counter still counts as a late answer (not garbage), cycles.
 _LATE_WINDOW = 1000
 _HALF_RANGE = protocol.SEQ_MODULO // 2
-_ZERO_JOINTS = (0.0,) * protocol.N_JNT
-_ZERO_WRENCH = (0.0,) * 6
 _new_tuple = tuple.__new__
 _ECHO = handshake.ECHO_INDEX - 1
 _ECHO_BIT = 1 << _ECHO
@@ -73,40 +73,6 @@ class CommandStatus(enum.IntEnum):
     UNKNOWN_REFL = 5
     FOREIGN = 6
     INVALID = 7
-
-
-class LimitCheck(NamedTuple):
-    """A command that broke a limit: which one, where, by how much."""
-
-    reason: FallbackReason
-    joint: int
-    value_rad: float
-    limit_rad: float
-
-
-def check_command(q: Sequence[float], previous: Sequence[float], cycle_s: float,
-                  limits: JointLimits = LWR4_LIMITS) -> LimitCheck | None:
-    """
-    Check one joint command against the position and per-cycle speed limits.
-
-    Positions must lie in ``[lower, upper]`` (+- ``POSITION_TOLERANCE_RAD``, NaN fails);
-    ``|q - previous|`` must not exceed ``velocity * cycle_s + SPEED_TOLERANCE_RAD``.
-
-    :param q: the command, rad (FRI order)
-    :param previous: the command executed in the previous cycle, rad
-    :param cycle_s: the cycle time, s
-    :param limits: the joint limits
-    :return: the first violation (positions before speeds), or None
-    """
-    for i, (v, lo, hi) in enumerate(zip(q, limits.lower, limits.upper)):
-        if not lo - POSITION_TOLERANCE_RAD <= v <= hi + POSITION_TOLERANCE_RAD:
-            bound = lo if v < lo else hi
-            return LimitCheck(FallbackReason.POSITION_LIMIT, i, v, bound)
-    for i, (v, p, vmax) in enumerate(zip(q, previous, limits.velocity)):
-        step_max = vmax * cycle_s + SPEED_TOLERANCE_RAD
-        if abs(v - p) > step_max:
-            return LimitCheck(FallbackReason.SPEED_LIMIT, i, v - p, step_max)
-    return None
 
 
 class SimSnapshot(NamedTuple):
@@ -129,6 +95,7 @@ class SimSnapshot(NamedTuple):
     foreign: int
     rejected: int
     closed: bool
+    strategy: int = Strategy.POSITION
 
 
 class KrcCore:
@@ -150,6 +117,11 @@ class KrcCore:
         self._stats = LinkStats(self._cycle_s)
         q0 = config.initial_joints_rad
         self._arm = ArmModel(q0)
+        self._moved = ImpedanceArm(self._arm, ExternalLoads(config.pushes))
+        self._gate = StrategyGate()
+        self._executed: CommandPacket | None = None  # the answer executed this cycle
+        self._fields: ImpedanceFields | None = None  # the impedance fields in command mode
+        self._cart_cmd: tuple[float, ...] = ()  # the Cartesian set-point of strategy 20
         self._hold = q0
         self._active = q0
         self._previous_active = q0
@@ -281,10 +253,16 @@ class KrcCore:
         self._set_power(time_s, drives_on)
         was_command = program.state == FriState.CMD
         violation = None
-        if was_command and drives_on and candidate is not None:
+        reason = FallbackReason.NONE
+        strategy = program.strategy
+        if was_command and drives_on and self._executed is not None:
+            reason = self._gate.check(time_s, self._executed, strategy, self._active,
+                                      self._cart_cmd, self._cycle_s)
+        if was_command and drives_on and candidate is not None and not reason:
             violation = check_command(candidate, self._active, self._cycle_s, self._limits)
             if violation is not None:
                 self.limit_violations.append((time_s, violation))
+                reason = violation.reason
         force = False
         monitor_at_s = self.config.faults.monitor_at_s
         if (monitor_at_s is not None and not self._monitor_fired
@@ -294,20 +272,41 @@ class KrcCore:
         transition = program.step(ProgramInputs(
             time_s=time_s, request=self._frm_int[handshake.REQUEST_INDEX - 1],
             quality=stats.quality, drives_on=drives_on, missed_in_row=stats.consecutive_misses,
-            violation=violation.reason if violation is not None else FallbackReason.NONE,
-            force_monitor=force))
+            violation=reason, force_monitor=force,
+            strategy=self._frm_int[handshake.STRATEGY_INDEX - 1]))
         if transition is not None:
             self.transitions.append(transition)
-        if program.state == FriState.CMD:
+        strategy = program.strategy
+        commanding = program.state == FriState.CMD
+        cartesian = strategy == Strategy.CARTESIAN_IMPEDANCE
+        if commanding:
             if not was_command:
                 self._start_pos = self._previous_active = self._active = self._hold
+                self._gate.begin()
             elif drives_on:
                 self._execute(candidate)
+                executed = self._executed
+                if executed is not None and strategy != Strategy.POSITION:
+                    self._fields = commanded_fields(executed)
+                    if cartesian and executed.cmd_flags & protocol.CMD_CARTPOS:
+                        self._cart_cmd = executed.cart_pos
         elif was_command:
-            self._hold = self._active
-        q_cmd = self._active if program.state == FriState.CMD else self._hold
-        self._arm.step(q_cmd, self._cycle_s, drives_on)
+            self._hold = self._arm.q if cartesian else self._active
+            self._fields = None
+        if cartesian and not (commanding and was_command):
+            self._cart_cmd = self._frames.pose(self._hold)
+        q_cmd = self._active if commanding else self._hold
+        self._moved.move(time_s, self._cycle_s, strategy, drives_on, q_cmd,
+                         self._fields if commanding else None, self._cart_cmd,
+                         self._start_pos if commanding else self._hold)
+        if commanding and cartesian:
+            q_cmd = self._arm.q  # no joint set-point: the KRC's joint command is the arm's
         return self._measurement(t_ns, time_s, q_cmd)
+
+    def apply_load(self, joint_torque: tuple[float, ...] | None = None,
+                   wrench: tuple[float, ...] | None = None) -> None:
+        """Set the constant external load (:meth:`ExternalLoads.set_constant`)."""
+        self._moved.loads.set_constant(joint_torque, wrench)
 
     def close(self, t_ns: int) -> MeasurementPacket:
         """
@@ -329,6 +328,7 @@ class KrcCore:
         opened, answer = self._open, self._answer
         self._open = None
         self._answer = None
+        self._executed = None
         if opened is None:
             return None
         self._stats.record(answer is not None, self._answer_latency_s)
@@ -337,8 +337,10 @@ class KrcCore:
         self.latency.add(self._answer_latency_s)
         if not opened[2]:
             return None
+        self._executed = answer
         if not answer.cmd_flags & protocol.CMD_JNTPOS:
-            self.counters['no_jntpos'] += 1
+            if self._program.strategy == Strategy.POSITION:
+                self.counters['no_jntpos'] += 1
             return self._active
         return answer.jnt_pos
 
@@ -366,12 +368,13 @@ class KrcCore:
         """Return ``$FRI_TO_REA`` and ``$FRI_TO_INT`` (built again only when one changes)."""
         program = self._program
         key = (program.phase, program.reason, program.sessions, self._frm_int[_ECHO],
-               self._frm_real[_ECHO])
+               self._frm_real[_ECHO], program.strategy)
         if key != self._krl_of:
             to_int = [0] * protocol.USER_SIZE
             to_int[handshake.PHASE_INDEX - 1] = program.phase
             to_int[handshake.REASON_INDEX - 1] = program.reason
             to_int[handshake.SESSIONS_INDEX - 1] = program.sessions
+            to_int[handshake.STRATEGY_ECHO_INDEX - 1] = program.strategy
             to_int[_ECHO] = self._frm_int[_ECHO]
             to_real = [0.0] * protocol.USER_SIZE
             to_real[_ECHO] = self._frm_real[_ECHO]
@@ -384,9 +387,12 @@ class KrcCore:
         program, stats = self._program, self._stats
         state = program.state
         dt = self._cycle_s
-        data = self._arm.data(q_cmd, dt)
+        motor, tau_ext, ft_ext = self._moved.report()
+        data = self._arm.data(q_cmd, dt, motor)
         base, offset, base_pose, cart_offset = self._frames.of(
             q_cmd, self._start_pos if state == FriState.CMD else None)
+        if state == FriState.CMD and program.strategy == Strategy.CARTESIAN_IMPEDANCE:
+            cart_offset = relative_frame(base_pose, self._cart_cmd)
         to_real, to_int = self._krl_out()
         self._seq = seq = protocol.seq_next(self._seq)
         quality = stats.quality
@@ -398,9 +404,9 @@ class KrcCore:
             time_s, state, quality, dt, dt, 1.0,  # timestamp .. safetyLimits
             stats.answer_rate, stats.latency_s, stats.jitter_s, stats.miss_rate,
             stats.miss_counter & 0xFFFFFFFF,
-            self._power, FriControl.POSITION, 0, 0, data.temperature,  # robot
+            self._power, control_of(program.strategy), 0, 0, data.temperature,  # robot
             data.msr_jnt_pos, data.msr_cart_pos, base, offset, base_pose, cart_offset,
-            data.msr_jnt_trq, _ZERO_JOINTS, _ZERO_WRENCH, data.jacobian, data.mass_matrix,
+            data.msr_jnt_trq, tau_ext, ft_ext, data.jacobian, data.mass_matrix,
             data.gravity))
         executable = state == FriState.CMD and self._power != 0
         self._open = (seq, t_ns, executable)
@@ -426,7 +432,7 @@ class KrcCore:
             krc_cmd_jnt_pos=q_cmd, sessions=program.sessions, answered=stats.answered_total,
             missed=stats.miss_counter, late=self.counters['late'],
             foreign=self.counters['foreign'], rejected=sum(self.rejected.values()),
-            closed=program.closed)
+            closed=program.closed, strategy=program.strategy)
 
     @property
     def quality_time_s(self) -> dict[FriQuality, float]:
@@ -475,4 +481,9 @@ class KrcCore:
                                   'limit_rad': v.limit_rad}
                                  for t, v in self.limit_violations],
             'monitor_at_fired': self._monitor_fired,
+            'strategy': int(self._program.strategy),
+            'strategy_commits': [{'time_s': round(t, 6), 'strategy': int(v)}
+                                 for t, v in self._program.commits],
+            'strategy_requests_refused_in_command_mode': self._program.refused,
+            'krc_errors': [{'time_s': round(t, 6), 'text': text} for t, text in self._gate.errors],
         }

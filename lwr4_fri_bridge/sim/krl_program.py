@@ -18,6 +18,12 @@ reaction time (DRIVES_OFF; until then the state stays CMD and commands are ignor
 ``--monitor-at`` fault (FORCED_MONITOR), more than ``max_missed_in_row`` answers missed in a
 row (MISSED_ANSWERS), quality UNACCEPTABLE (QUALITY). A request of -1 in any phase closes
 the interface (CLOSING, reason PROGRAM_END if it was in command mode).
+
+The control strategy (``$FRI_FRM_INT[2]``: 10, 20 or 30; 0 keeps it) is committed to
+``$STIFFNESS.STRATEGY`` only in monitor mode, in any phase, before friStart; the program
+echoes the committed one in ``$FRI_TO_INT[4]``. A request for another strategy in command
+mode is not committed (``$STIFFNESS.STRATEGY`` cannot change there): it is counted in
+:attr:`KrlProgram.refused` and waits for monitor mode.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from lwr4_fri_bridge.fri.handshake import FallbackReason, KrlPhase, REQUEST_CLOSE, REQUEST_COMMAND
+from lwr4_fri_bridge.fri.strategy import Strategy
 from lwr4_fri_bridge.robot_types import FriQuality, FriState
 
 #: How long KRL takes to notice that the drives went off (one interpreter cycle), s.
@@ -42,6 +49,7 @@ class ProgramInputs(NamedTuple):
     :param missed_in_row: answers missed in a row (the link statistics)
     :param violation: POSITION_LIMIT or SPEED_LIMIT if this cycle's command broke a limit
     :param force_monitor: the ``--monitor-at`` fault fires now
+    :param strategy: ``$FRI_FRM_INT[2]``, the strategy wanted (0: keep the committed one)
     """
 
     time_s: float
@@ -51,6 +59,7 @@ class ProgramInputs(NamedTuple):
     missed_in_row: int = 0
     violation: FallbackReason = FallbackReason.NONE
     force_monitor: bool = False
+    strategy: int = 0
 
 
 class Transition(NamedTuple):
@@ -84,6 +93,13 @@ class KrlProgram:
         self.reason = FallbackReason.NONE
         #: Number of friStart calls so far.
         self.sessions = 0
+        #: ``$STIFFNESS.STRATEGY``, committed in monitor mode only.
+        self.strategy = Strategy.POSITION
+        #: Strategy requests seen in command mode (not committed), one per new value.
+        self.refused = 0
+        self._refused_value = 0
+        #: (time s, strategy) of every commit.
+        self.commits: list[tuple[float, Strategy]] = []
         self._good_since: float | None = None
         self._drives_off_since: float | None = None
 
@@ -129,6 +145,7 @@ class KrlProgram:
         before = (self.state, self.phase, self.reason)
         if inputs.request == REQUEST_CLOSE:
             return self.fri_close(inputs.time_s)
+        self._commit(inputs.strategy, inputs.time_s)
         wants_command = inputs.request == REQUEST_COMMAND
         phase = self.phase
         if phase == KrlPhase.OPENED_MONITOR:
@@ -146,6 +163,20 @@ class KrlProgram:
         if (self.state, self.phase, self.reason) == before:
             return None
         return self._transition(inputs.time_s)
+
+    def _commit(self, wanted: int, time_s: float) -> None:
+        """Commit ``wanted`` (a :class:`Strategy` value) in monitor mode; refuse it in CMD."""
+        if wanted == self.strategy or wanted not in Strategy._value2member_map_:
+            self._refused_value = 0
+            return
+        if self.state == FriState.CMD:
+            if wanted != self._refused_value:
+                self.refused += 1
+                self._refused_value = wanted
+            return
+        self.strategy = Strategy(wanted)
+        self.commits.append((time_s, self.strategy))
+        self._refused_value = 0
 
     def _starting(self, inputs: ProgramInputs, wants_command: bool) -> None:
         if not wants_command:

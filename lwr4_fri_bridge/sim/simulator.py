@@ -308,6 +308,18 @@ class RobotSimulator:
         with self._lock:
             return self._core.snapshot()
 
+    def apply_load(self, joint_torque: tuple[float, ...] | None = None,
+                   wrench: tuple[float, ...] | None = None) -> None:
+        """
+        Set the constant external load from now on (thread-safe); None keeps that part.
+
+        :param joint_torque: seven joint torques, Nm (FRI order)
+        :param wrench: Fx, Fy, Fz, Tx, Ty, Tz at the flange, base frame, N and Nm
+        :raises ValueError: wrong length or not finite
+        """
+        with self._lock:
+            self._core.apply_load(joint_torque, wrench)
+
     @property
     def frm_data(self) -> tuple[tuple[int, ...], tuple[float, ...], int]:
         """Return the newest ``$FRI_FRM_INT``, ``$FRI_FRM_REA`` and ``$FRI_FRM_BOOL``."""

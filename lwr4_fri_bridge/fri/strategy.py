@@ -133,6 +133,12 @@ def frame_error(frame: tuple[float, ...]) -> float:
     return max(worst, abs(det - 1.0))
 
 
+def rotation_distance(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    """Return the angle between the rotations of two 3x4 row-major frames, rad."""
+    trace = sum(a[4 * r + c] * b[4 * r + c] for r in range(3) for c in range(3))
+    return math.acos(max(-1.0, min(1.0, 0.5 * (trace - 1.0))))
+
+
 def gains_problem(fields: ImpedanceFields, flags: int) -> str:
     """
     Return why the commanded gains or additional loads are out of range ('' if none).

@@ -37,6 +37,7 @@ from lwr4_fri_bridge.kinematics.frames import Frame12, frame_from_matrix, matrix
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Request, RequestKind, Snapshot
+from lwr4_fri_bridge.loop.modes import ControlMode, Gains, load_problem
 from lwr4_fri_bridge.loop.transport import (LoopListener, ProcessTransport, ThreadTransport,
                                             Transport)
 from lwr4_fri_bridge.motion import cartesian_step_path, MotionLimits, plan_linear_path, Setpoint
@@ -323,6 +324,36 @@ class LoopClient:
                                  f'above the datasheet speed {v_max:.4f} rad/s')
         self._limits = limits
         return self._post(RequestKind.SET_LIMITS, limits)
+
+    def set_control_mode(self, mode: ControlMode | str) -> MotionHandle:
+        """
+        Switch the control mode (``loop/modes.py``); the handle ends when the mode is active.
+
+        Refused while a goal runs or waits; fails with the reason if the KRC does not follow.
+
+        :raises ValueError: not a :class:`ControlMode` (or its value)
+        """
+        return self._post(RequestKind.SET_CONTROL_MODE, ControlMode(mode))
+
+    def set_gains(self, gains: Gains) -> MotionHandle:
+        """Set the impedance gains (ramped in command mode); ValueError if out of range."""
+        return self._post(RequestKind.SET_GAINS, Gains(*gains).validated())
+
+    def set_additional_load(self, kind: str, values: object) -> MotionHandle:
+        """
+        Add a joint torque or a flange wrench to the impedance law, until changed.
+
+        ``'torque'``: 7 values, Nm; ``'wrench'``: Fx Fy Fz Tx Ty Tz, N and Nm, base frame.
+
+        Refused by the loop outside joint_impedance (torque) or cartesian_impedance (wrench).
+
+        :raises ValueError: wrong length, not finite or beyond the KRL limits
+        """
+        vector = _finite_vector(values, 7 if kind == 'torque' else 6, f'additional {kind}')
+        problem = load_problem(kind, vector)
+        if problem:
+            raise ValueError(problem)
+        return self._post(RequestKind.SET_ADDITIONAL_LOAD, (kind, vector))
 
     def request_command_mode(self, enable: bool) -> MotionHandle:
         """Ask the KRL program for command mode (True) or hand the arm back (False)."""

@@ -50,6 +50,8 @@ class LoopConfig:
         outside command mode. A full collection over a LIN's tables takes milliseconds,
         longer than a cycle. Set by the loop process, which owns its interpreter; a thread
         loop leaves the GC alone.
+    :param mode_switch_timeout_s: how long a switch of control mode may take (leave command
+        mode, commit the strategy, command mode again), s
     :param state_ring: name of the state ring (:mod:`lwr4_fri_bridge.loop.ring`) the loop
         writes every cycle's snapshot into, created by the caller (the node, with the
         metadata its readers need); empty: the transport creates one of its own and
@@ -75,6 +77,7 @@ class LoopConfig:
     manage_gc: bool = False
     cpu_affinity: tuple[int, ...] = ()
     state_ring: str = ''
+    mode_switch_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
         """Reject settings the loop cannot run with."""
@@ -83,6 +86,9 @@ class LoopConfig:
         if not 0.0 < self.command_mode_timeout_s <= 600.0:
             raise ValueError(f'command_mode_timeout_s {self.command_mode_timeout_s} is '
                              'outside (0, 600] s')
+        if not 0.0 < self.mode_switch_timeout_s <= 600.0:
+            raise ValueError(f'mode_switch_timeout_s {self.mode_switch_timeout_s} is outside '
+                             '(0, 600] s')
         if not 0.0 < self.velocity_cutoff_hz <= 500.0:
             raise ValueError(f'velocity_cutoff_hz {self.velocity_cutoff_hz} is outside '
                              '(0, 500] Hz')

@@ -47,14 +47,17 @@ from typing import Callable, Sequence
 
 from lwr4_fri_bridge.errors import EndpointError
 from lwr4_fri_bridge.fri import handshake
-from lwr4_fri_bridge.fri.endpoint import FriEndpoint, SeqEvent
+from lwr4_fri_bridge.fri.endpoint import FriEndpoint
 from lwr4_fri_bridge.fri.protocol import MeasurementPacket, mirror_joint_position, must_mirror
 from lwr4_fri_bridge.loop.config import LoopConfig
-from lwr4_fri_bridge.loop.executor import MotionExecutor
+from lwr4_fri_bridge.loop.executor import MotionExecutor, RECIPES
 from lwr4_fri_bridge.loop.goals import GoalBook
 from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Request, RequestKind
+from lwr4_fri_bridge.loop.modes import busy_text, ModeManager
+from lwr4_fri_bridge.loop.session_texts import (grant_timeout_text, link_down_text, reason_text,
+                                                resumed)
 from lwr4_fri_bridge.loop.snapshots import SnapshotMaker
-from lwr4_fri_bridge.robot_types import enum_name, FriQuality, N_JOINTS
+from lwr4_fri_bridge.robot_types import N_JOINTS
 
 Outlet = Callable[[object], None]
 
@@ -68,33 +71,9 @@ _BRAKE_PENDING = ' (the KRC is silent; it is braked from our last command if it 
 #: Requests sent as a stream (one goal id for many); what each is called in a reason.
 _STREAMED = {RequestKind.JOG_JOINTS: 'jog', RequestKind.JOG_CARTESIAN: 'jog',
              RequestKind.STREAM_JOINTS: 'stream'}
-
-
-def _reason_text(msr: MeasurementPacket) -> str:
-    if msr.power == 0:
-        return 'the drives were switched off'
-    code = msr.krl_int[handshake.REASON_INDEX - 1]
-    try:
-        name = handshake.FallbackReason(code).name.lower().replace('_', ' ')
-    except ValueError:
-        name = f'reason code {code}'
-    return f'the KRC fell back to monitor mode ({name})'
-
-
-def _resumed(event: SeqEvent, msr: MeasurementPacket, q_sent: Sequence[float],
-             reach_s: float, v_max: Sequence[float]) -> bool:
-    """
-    Return True if the KRC goes on with our command-mode session after a silence.
-
-    Its counter (``event``) follows the last one, its command is ``q_sent`` (our last) or at
-    most ``reach_s`` of motion beyond it (the KRC bridges a lost answer by extrapolation).
-    """
-    if event is not SeqEvent.IN_ORDER and event is not SeqEvent.GAP:
-        return False
-    for krc, sent, v in zip(mirror_joint_position(msr), q_sent, v_max):
-        if not abs(krc - sent) <= v * reach_s + 1e-6:
-            return False
-    return True
+#: Requests of compliance (:class:`~lwr4_fri_bridge.loop.modes.ModeManager`).
+_MODE_REQUESTS = (RequestKind.SET_CONTROL_MODE, RequestKind.SET_GAINS,
+                  RequestKind.SET_ADDITIONAL_LOAD)
 
 
 class ControlLoop:
@@ -124,6 +103,8 @@ class ControlLoop:
         self._dt = 0.0
         self._goals = GoalBook(outlet)
         self._executor = MotionExecutor(config, self._goals)
+        self._modes = ModeManager(self._endpoint, self._goals, config.mode_switch_timeout_s)
+        self._q_msr: tuple[float, ...] = (0.0,) * N_JOINTS
         self._want_command = False
         self._request_t = 0.0
         self._q_sent: tuple[float, ...] = (0.0,) * N_JOINTS
@@ -199,6 +180,7 @@ class ControlLoop:
     def _cycle_once(self, msr: MeasurementPacket) -> None:
         endpoint = self._endpoint
         rx_ns = endpoint.last_receive_ns
+        self._q_msr = msr.msr_jnt_pos
         armed, self._armed = self._armed, None
         if armed is not None and endpoint.answered_early:
             # The endpoint sent the command prepared last cycle as the measurement arrived.
@@ -255,6 +237,7 @@ class ControlLoop:
             self._dt = dt
             self._snapshots.set_cycle_time(dt)
             self._executor.set_cycle_time(dt)
+            self._modes.set_cycle_time(dt)
 
     def _decide(self, msr: MeasurementPacket, steps: int,
                 armed: tuple[float, ...] | None = None) -> tuple[float, ...]:
@@ -277,8 +260,10 @@ class ControlLoop:
         if state is LoopState.WAITING:
             if self._suspended:
                 self._suspended = False
-                if not mirror and _resumed(self._endpoint.last_event, msr, self._q_sent,
-                                           self._dt * steps, self.config.limits.velocity):
+                if not mirror and resumed(self._endpoint.last_event,
+                                          self._modes.joint_command(msr, self._q_sent),
+                                          self._q_sent, self._dt * steps,
+                                          self.config.limits.velocity):
                     # Still our session: brake on from the setpoint (see _on_link_timeout).
                     self._state = LoopState.COMMAND
                     if armed is not None:
@@ -290,7 +275,7 @@ class ControlLoop:
             if phase == handshake.KrlPhase.FAULT:
                 # A KRC that fell back before we saw it (a new loop process, a link that
                 # came back): its program waits for a request other than command mode.
-                self._fault = _reason_text(msr)
+                self._fault = reason_text(msr)
                 state = self._state = LoopState.FAULTED
             else:
                 state = self._state = LoopState.MONITOR
@@ -302,10 +287,15 @@ class ControlLoop:
                 self._state = LoopState.MONITOR
         elif not mirror:
             # Command mode granted (or started by the KRL program itself): begin exactly at
-            # the KRC's current command, at rest.
-            self._enter_command(msr)
-            return self._command_step(0)
-        elif state is LoopState.MONITOR and self._want_command:
+            # the KRC's current command, at rest (a Cartesian session of unknown joints: end).
+            q0 = self._modes.joint_command(msr, self._q_sent)
+            if q0 is not None:
+                self._enter_command(q0, msr)
+                return self._command_step(0)
+            self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
+            self._want_command = False
+            return self._q_sent
+        elif state is LoopState.MONITOR and self._want_command and self._modes.ready(msr):
             self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_COMMAND)
             self._request_t = time.monotonic()
             self._state = LoopState.REQUESTING
@@ -314,7 +304,9 @@ class ControlLoop:
                 self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
                 self._state = LoopState.MONITOR
             elif time.monotonic() - self._request_t > self.config.command_mode_timeout_s:
-                self._withdraw_request(self._grant_timeout_text(msr, phase))
+                self._withdraw_request(self._grant_text(msr, phase))
+        if self._modes.mirror(msr):
+            self._want_command = True  # a mode switch goes on to command mode
         self._executor.leave()
         return mirror_joint_position(msr)
 
@@ -334,7 +326,7 @@ class ControlLoop:
             goals.fail_pending(f'the jog ended before command mode was granted: no new '
                                f'command within its dead-man time of {dead_man:g} s')
         elif now - goals.pending_since > self.config.command_mode_timeout_s:
-            self._withdraw_request(self._grant_timeout_text(msr, phase))
+            self._withdraw_request(self._grant_text(msr, phase))
 
     def _withdraw_request(self, reason: str) -> None:
         """Stop asking for command mode; fail the pending goal with ``reason``."""
@@ -344,18 +336,15 @@ class ControlLoop:
             self._state = LoopState.MONITOR
         self._goals.fail_pending(reason)
 
-    def _grant_timeout_text(self, msr: MeasurementPacket, phase: int) -> str:
-        return (f'the KRC did not grant command mode within '
-                f'{self.config.command_mode_timeout_s:g} s (quality '
-                f'{enum_name(FriQuality, msr.quality)}, KRL phase '
-                f'{enum_name(handshake.KrlPhase, phase)})')
+    def _grant_text(self, msr: MeasurementPacket, phase: int) -> str:
+        return grant_timeout_text(self.config.command_mode_timeout_s, msr, phase)
 
-    def _enter_command(self, msr: MeasurementPacket) -> None:
-        q0 = mirror_joint_position(msr)
+    def _enter_command(self, q0: tuple[float, ...], msr: MeasurementPacket) -> None:
         self._state = LoopState.COMMAND
         self._want_command = True
         self._fault = ''
         self._executor.enter(q0)
+        self._modes.entered(msr)
         pending = self._goals.take_pending()
         if pending is not None:
             self._executor.start(pending)
@@ -365,7 +354,11 @@ class ControlLoop:
         q, released = self._executor.step(steps)
         if released:
             self._leave_command_mode()
-        return q
+        if self._modes.guiding:
+            q = self._modes.command(self._q_sent, self._q_msr)
+            self._executor.hold_at(q)
+            return q
+        return self._modes.command(q, self._q_msr)
 
     def _leave_command_mode(self) -> None:
         self._want_command = False
@@ -377,7 +370,8 @@ class ControlLoop:
             self._state = LoopState.MONITOR
             self._executor.leave()
             return mirror_joint_position(msr)
-        reason = _reason_text(msr)
+        reason = reason_text(msr)
+        self._modes.fail(reason)
         self._fault = reason
         self._state = LoopState.FAULTED
         self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
@@ -395,6 +389,7 @@ class ControlLoop:
         """
         self._endpoint.disarm()
         self._goals.flush()
+        self._modes.link_lost(f'no measurement for {self.config.link_timeout_s * 1e3:.0f} ms')
         if self._state is not LoopState.WAITING:
             # Once per lost link: not the wait for a first KRC, nor each timeout of a silence.
             self._timeouts += 1
@@ -413,15 +408,6 @@ class ControlLoop:
             self._state = LoopState.WAITING
         if self._inbox:
             self._drain_inbox()
-
-    def _link_down_text(self) -> str:
-        """Say why a motion request is refused while no measurement arrives."""
-        last_rx_ns = self._snapshots.last_rx_ns
-        if not last_rx_ns:
-            return 'refused: no measurement from the KRC yet (the FRI link is down)'
-        silent_s = (time.perf_counter_ns() - last_rx_ns) * 1e-9
-        return (f'refused: no measurement from the KRC for {silent_s:.1f} s '
-                '(the FRI link is down)')
 
     def _on_cycle_error(self, msr: MeasurementPacket, err: Exception) -> None:
         """Never die silently: hold the KRC's command, report the fault, keep answering."""
@@ -456,6 +442,12 @@ class ControlLoop:
                 self._executor.set_limits(request.payload, self._q_sent)
                 goals.report(request.goal_id, GoalStatus.SUCCEEDED,
                              'limits set (a running motion keeps its own until it ends)')
+            elif kind in _MODE_REQUESTS:
+                if self._modes.request(request, busy_text(goals, self._executor.kind),
+                                       self._state):
+                    self._leave_command_mode()  # a switch begins in monitor mode
+            elif kind in RECIPES and self._modes.motion_refusal():
+                goals.report(request.goal_id, GoalStatus.FAILED, self._modes.motion_refusal())
             elif kind is RequestKind.SET_TOOL:
                 self._executor.set_tool(request.payload)
                 goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'tool set')
@@ -466,7 +458,8 @@ class ControlLoop:
                 goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'not moving' + (
                     _BRAKE_PENDING if self._suspended else ''))
             elif self._state is LoopState.WAITING:
-                goals.report(request.goal_id, GoalStatus.FAILED, self._link_down_text())
+                goals.report(request.goal_id, GoalStatus.FAILED,
+                             link_down_text(self._snapshots.last_rx_ns))
             elif (kind in _STREAMED and goals.pending is not None
                   and goals.pending.goal_id == request.goal_id):
                 goals.renew(request, time.monotonic())  # the newest command replaces it
@@ -495,4 +488,4 @@ class ControlLoop:
         self._outlet(self._snapshots.make(
             msr, rx_ns, sent_ns, state=self._state, q_cmd=self._q_sent,
             stats=self._endpoint.stats, timeouts=self._timeouts, executor=self._executor,
-            goal_id=self._goals.active, fault=self._fault))
+            goal_id=self._goals.active, fault=self._fault, modes=self._modes.report()))

@@ -97,6 +97,11 @@ class MotionExecutor:
         """Command mode is over (the session mirrors the KRC): forget the setpoint."""
         self.setpoint = None
 
+    def hold_at(self, q: Joints) -> None:
+        """Keep the set-point at ``q`` (rad) at rest: hand guiding follows the measurement."""
+        self.setpoint = Setpoint.at_rest(q)
+        self._guard.reset(q)
+
     def brake(self, reason: str) -> bool:
         """
         Stop jerk-limited, then leave command mode: the link went silent in command mode.

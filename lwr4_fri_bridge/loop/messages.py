@@ -77,6 +77,9 @@ class RequestKind(enum.IntEnum):
     MOVE_TRAJECTORY = 10
     SHUTDOWN = 11
     SET_LIMITS = 12
+    SET_CONTROL_MODE = 13
+    SET_GAINS = 14
+    SET_ADDITIONAL_LOAD = 15
 
 
 class Request(NamedTuple):
@@ -86,7 +89,10 @@ class Request(NamedTuple):
     MOVE_JOINTS ``(goal, speed cap or None)``, STREAM_JOINTS and JOG_JOINTS a joint vector,
     JOG_CARTESIAN ``(twist, frame)``, MOVE_LINEAR a validated ``LinearPath``,
     MOVE_TRAJECTORY a ``TrajectoryPlan``, SET_OVERRIDE a float, COMMAND_MODE a bool,
-    SET_TOOL a name, SET_LIMITS a ``MotionLimits``; STOP and SHUTDOWN none.
+    SET_TOOL a name, SET_LIMITS a ``MotionLimits``, SET_CONTROL_MODE a
+    :class:`~lwr4_fri_bridge.loop.modes.ControlMode`, SET_GAINS a validated
+    :class:`~lwr4_fri_bridge.loop.modes.Gains`, SET_ADDITIONAL_LOAD ``('torque', 7 Nm)`` or
+    ``('wrench', Fx Fy Fz Tx Ty Tz in N, Nm, base frame)``; STOP and SHUTDOWN none.
     """
 
     kind: RequestKind
@@ -113,7 +119,11 @@ class Snapshot(NamedTuple):
     does not define; :func:`~lwr4_fri_bridge.robot_types.enum_name` names either).
     ``rejected`` counts the datagrams that were not valid measurements and the measurements
     whose joints jumped farther than the arm can move (possibly forged, see
-    :mod:`~lwr4_fri_bridge.fri.endpoint`).
+    :mod:`~lwr4_fri_bridge.fri.endpoint`). ``control_mode`` is the active
+    :class:`~lwr4_fri_bridge.loop.modes.ControlMode`'s number (``MODE_NUMBERS``); the gains
+    and additional loads are those sent with this answer (ramped; Cartesian ones in the
+    order x, y, z, rx, ry, rz; KRL defaults while mirroring; zero in modes that do not use
+    them), stiffness Nm/rad, N/m, damping 0..1, torque Nm, wrench N and Nm.
     """
 
     cycle: int
@@ -157,3 +167,10 @@ class Snapshot(NamedTuple):
     goal_id: int
     override: float
     fault: str
+    control_mode: int = 0
+    jnt_stiffness: tuple[float, ...] = (0.0,) * 7
+    jnt_damping: tuple[float, ...] = (0.0,) * 7
+    cart_stiffness: tuple[float, ...] = (0.0,) * 6
+    cart_damping: tuple[float, ...] = (0.0,) * 6
+    add_jnt_trq: tuple[float, ...] = (0.0,) * 7
+    add_tcp_ft: tuple[float, ...] = (0.0,) * 6

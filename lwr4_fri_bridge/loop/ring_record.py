@@ -23,13 +23,15 @@ from lwr4_fri_bridge.robot_types import FriQuality, FriState, wire_enum
 INT_FIELDS = ('cycle', 'stamp_ns', 'state', 'fri_state', 'quality', 'control', 'power',
               'drive_error', 'drive_warning', 'krl_phase', 'krl_reason', 'miss_counter', 'lost',
               'duplicates', 'stale', 'rejected', 'foreign', 'timeouts', 'guard_trips',
-              'motion', 'goal_id')
+              'motion', 'goal_id', 'control_mode')
 #: Float fields (float64 each).
 FLOAT_FIELDS = ('dt', 'answer_rate', 'latency', 'jitter', 'miss_rate', 'rx_period_s',
                 'answer_time_s', 'override')
 #: Vector fields and their lengths (float64 each).
 VECTOR_FIELDS = (('q_msr', 7), ('qd_est', 7), ('tau_msr', 7), ('tau_ext', 7), ('ft_ext', 6),
-                 ('q_cmd', 7), ('q_krc_cmd', 7), ('krc_tcp', 12), ('tcp', 12))
+                 ('q_cmd', 7), ('q_krc_cmd', 7), ('krc_tcp', 12), ('tcp', 12),
+                 ('jnt_stiffness', 7), ('jnt_damping', 7), ('cart_stiffness', 6),
+                 ('cart_damping', 6), ('add_jnt_trq', 7), ('add_tcp_ft', 6))
 #: Text fields and their sizes in bytes (UTF-8, NUL-padded; longer texts are cut).
 TEXT_FIELDS = (('tool', 64), ('guard_rule', 64), ('fault', 384))
 #: Every field in record order: (name, struct code, count).
@@ -68,10 +70,12 @@ def pack_numbers(buffer, offset: int, n: int, snap: Snapshot) -> None:
         snap.quality, snap.control, snap.power, snap.drive_error, snap.drive_warning,
         snap.krl_phase, snap.krl_reason, snap.miss_counter, snap.lost, snap.duplicates,
         snap.stale, snap.rejected, snap.foreign, snap.timeouts, snap.guard_trips,
-        snap.motion, snap.goal_id, snap.dt, snap.answer_rate, snap.latency, snap.jitter,
-        snap.miss_rate, snap.rx_period_s, snap.answer_time_s, snap.override,
+        snap.motion, snap.goal_id, snap.control_mode, snap.dt, snap.answer_rate, snap.latency,
+        snap.jitter, snap.miss_rate, snap.rx_period_s, snap.answer_time_s, snap.override,
         *snap.q_msr, *snap.qd_est, *snap.tau_msr, *snap.tau_ext, *snap.ft_ext,
-        *snap.q_cmd, *snap.q_krc_cmd, *snap.krc_tcp, *snap.tcp)
+        *snap.q_cmd, *snap.q_krc_cmd, *snap.krc_tcp, *snap.tcp, *snap.jnt_stiffness,
+        *snap.jnt_damping, *snap.cart_stiffness, *snap.cart_damping, *snap.add_jnt_trq,
+        *snap.add_tcp_ft)
 
 
 def decode(record: memoryview | bytes) -> Snapshot:

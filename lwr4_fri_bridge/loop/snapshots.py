@@ -59,12 +59,14 @@ class SnapshotMaker:
 
     def make(self, msr: MeasurementPacket, rx_ns: int, sent_ns: int, *, state: LoopState,
              q_cmd: tuple[float, ...], stats: EndpointStats, timeouts: int,
-             executor: MotionExecutor, goal_id: int, fault: str) -> Snapshot:
+             executor: MotionExecutor, goal_id: int, fault: str,
+             modes: dict | None = None) -> Snapshot:
         """
         Return the snapshot of the cycle that answered ``msr`` with ``q_cmd``.
 
         :param rx_ns: when ``msr`` was received, ``time.perf_counter_ns()``
         :param sent_ns: when the answer was sent, same clock
+        :param modes: the control-mode fields (:meth:`ModeManager.report`)
         """
         q = msr.msr_jnt_pos
         dt = self._dt
@@ -123,7 +125,7 @@ class SnapshotMaker:
             motion=executor.kind,
             goal_id=goal_id,
             override=executor.override,
-            fault=fault)
+            fault=fault, **(modes or {}))
 
     def _wall_offset(self) -> int:
         """Return time.time_ns() - time.perf_counter_ns(), from a reading no preemption split."""

@@ -63,7 +63,8 @@ THREAD_SWITCH_INTERVAL_S = 1e-4
 RESTART_WINDOW_S = 60.0
 #: The requests that set the loop up rather than move it: a new loop process gets the
 #: newest of each again.
-_SETTINGS = (RequestKind.SET_OVERRIDE, RequestKind.SET_TOOL, RequestKind.SET_LIMITS)
+_SETTINGS = (RequestKind.SET_OVERRIDE, RequestKind.SET_TOOL, RequestKind.SET_LIMITS,
+             RequestKind.SET_GAINS)
 
 
 class StateFeed:

@@ -29,7 +29,7 @@ from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.fri.handshake import FallbackReason
 from lwr4_fri_bridge.fri.protocol import CommandPacket
 from lwr4_fri_bridge.fri.strategy import (ALLOWED_FLAGS, fields_of, frame_error, gains_problem,
-                                          Strategy)
+                                          rotation_distance, Strategy)
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, JointLimits, LWR4_LIMITS
 
 #: Slack on the position limits for float32 rounding, rad.
@@ -81,12 +81,6 @@ SEED_TOLERANCE_ROT_RAD = 1e-2
 FRAME_TOLERANCE = 1e-3
 #: Fastest cartPos translation, m/s.
 CART_SPEED_LIMIT_M_S = 1.5
-
-
-def _rotation_distance(a: Sequence[float], b: Sequence[float]) -> float:
-    """Return the angle between the rotations of two 3x4 frames, rad."""
-    trace = sum(a[4 * r + c] * b[4 * r + c] for r in range(3) for c in range(3))
-    return math.acos(max(-1.0, min(1.0, 0.5 * (trace - 1.0))))
 
 
 class StrategyGate:
@@ -153,10 +147,10 @@ class StrategyGate:
         step = math.dist(cart[3::4], previous[3::4])
         self._cart_prev = cart
         if first and (step > SEED_TOLERANCE_M
-                      or _rotation_distance(cart, previous) > SEED_TOLERANCE_ROT_RAD):
+                      or rotation_distance(cart, previous) > SEED_TOLERANCE_ROT_RAD):
             return self._error(time_s, FallbackReason.SETPOINT_NOT_INITIALISED,
                                f'cmd.cartPos not properly initialized ({step * 1e3:.1f} mm, '
-                               f'{math.degrees(_rotation_distance(cart, previous)):.2f} deg '
+                               f'{math.degrees(rotation_distance(cart, previous)):.2f} deg '
                                "from the KRC's Cartesian command)")
         if step > CART_SPEED_LIMIT_M_S * cycle_s + 1e-6:
             return self._error(time_s, FallbackReason.SPEED_LIMIT,

@@ -60,3 +60,10 @@
     state_ring_slots: 4096
     # Where ~/record creates its bags (run time; relative: to the node's working directory).
     record_directory: lwr4_bags
+    # Compliance (run time, msg_docs/compliance.md): position, joint_impedance,
+    # cartesian_impedance or hand_guiding; gains ramped, FRI order / x y z rx ry rz.
+    control_mode: position
+    joint_stiffness: [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0]   # Nm/rad
+    joint_damping: [0.7, 0.7, 0.7, 0.7, 0.7, 0.7, 0.7]
+    cartesian_stiffness: [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0]   # N/m, Nm/rad
+    cartesian_damping: [0.7, 0.7, 0.7, 0.7, 0.7, 0.7]

@@ -66,7 +66,11 @@ def test_link_status_of_a_healthy_link_carries_the_statistics():
         'rejected datagrams': '4', 'foreign datagrams': '5', 'link timeouts': '0',
         'guard trips': '1', 'last guard rule': 'velocity', 'drive power': '0x7f',
         'drive errors': '0x00', 'drive warnings': '0x00', 'speed override': '0.50',
-        'tool': 'flange', 'fault': ''}
+        'tool': 'flange', 'fault': '', 'control_mode': 'position',
+        'joint_stiffness': '0 0 0 0 0 0 0',
+        'joint_damping': '0 0 0 0 0 0 0', 'cartesian_stiffness': '0 0 0 0 0 0',
+        'cartesian_damping': '0 0 0 0 0 0', 'additional_torque': '0 0 0 0 0 0 0',
+        'additional_wrench': '0 0 0 0 0 0'}
 
 
 def test_status_names_carry_the_node_name_and_namespace():
@@ -110,7 +114,10 @@ def test_motion_status_before_anything_happened():
     assert [(kv.key, kv.value) for kv in status.values] == [
         ('state', 'WAITING'), ('motion', 'IDLE'), ('active_goal', ''),
         ('active_goal_stamp_ns', '0'), ('active_reason', ''), ('last_goal', ''),
-        ('last_outcome', ''), ('last_reason', ''), ('last_goal_stamp_ns', '0'), ('fault', '')]
+        ('last_outcome', ''), ('last_reason', ''), ('last_goal_stamp_ns', '0'), ('fault', ''),
+        ('control_mode', ''), ('joint_stiffness', ''), ('joint_damping', ''),
+        ('cartesian_stiffness', ''), ('cartesian_damping', ''), ('additional_torque', ''),
+        ('additional_wrench', '')]
 
 
 def test_motion_status_reports_the_active_and_the_last_goal():
@@ -125,7 +132,11 @@ def test_motion_status_reports_the_active_and_the_last_goal():
         'state': 'COMMAND', 'motion': 'LINEAR', 'active_goal': 'move_linear',
         'active_goal_stamp_ns': '222', 'active_reason': 'linear', 'last_goal': 'joint_command',
         'last_outcome': 'CANCELLED', 'last_reason': 'superseded by goal 9',
-        'last_goal_stamp_ns': '111', 'fault': ''}
+        'last_goal_stamp_ns': '111', 'fault': '', 'control_mode': 'position',
+        'joint_stiffness': '0 0 0 0 0 0 0',
+        'joint_damping': '0 0 0 0 0 0 0', 'cartesian_stiffness': '0 0 0 0 0 0',
+        'cartesian_damping': '0 0 0 0 0 0', 'additional_torque': '0 0 0 0 0 0 0',
+        'additional_wrench': '0 0 0 0 0 0'}
 
 
 def test_motion_status_says_why_an_active_jog_does_not_move():

@@ -45,12 +45,14 @@ def make_node():
 
 
 def test_the_table_declares_each_parameter_once_read_only_unless_run_time(make_node):
-    """Every name is declared; only override, tool, limits, bag folder change at run time."""
+    """Every name is declared; override, tool, limits, bag folder, compliance: at run time."""
     names = [spec.name for spec in PARAMETERS]
     assert len(names) == len(set(names))
     assert RUN_TIME_PARAMETERS == {'speed_override', 'active_tool', 'max_joint_velocity',
                                    'max_joint_acceleration', 'max_joint_jerk',
-                                   'max_cartesian_speed', 'record_directory'}
+                                   'max_cartesian_speed', 'record_directory', 'control_mode',
+                                   'joint_stiffness', 'joint_damping', 'cartesian_stiffness',
+                                   'cartesian_damping'}
     node = make_node(state_ring='not this one')
     assert not node.has_parameter('state_ring')  # the node declares it with its ring's name
     declare_state_ring(node, 'lwr4_fri_state.1.0')

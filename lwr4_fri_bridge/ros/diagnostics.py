@@ -24,6 +24,7 @@ from typing import NamedTuple
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from lwr4_fri_bridge.loop.messages import LoopState, MotionKind, Snapshot
 from lwr4_fri_bridge.robot_types import enum_name, FriQuality, FriState
+from lwr4_fri_bridge.ros.compliance import mode_values
 from lwr4_fri_bridge.ros.cycle_publisher import PublishCounts
 from lwr4_fri_bridge.ros.goal_status import GoalReport
 
@@ -145,7 +146,7 @@ def motion_status(snap: Snapshot | None, active: GoalReport | None,
               'active_goal_stamp_ns': str(active.stamp_ns) if active else '0',
               'active_reason': active.reason if active else '',
               **GoalReport.last_values(last),
-              'fault': snap.fault if snap else ''}
+              'fault': snap.fault if snap else '', **mode_values(snap)}
     msg.values = [KeyValue(key=k, value=v) for k, v in values.items()]
     return msg
 
@@ -196,5 +197,5 @@ def _link_values(snap: Snapshot) -> list[tuple[str, object]]:
         ('drive power', f'0x{snap.power:02x}'), ('drive errors', f'0x{snap.drive_error:02x}'),
         ('drive warnings', f'0x{snap.drive_warning:02x}'),
         ('speed override', f'{snap.override:.2f}'), ('tool', snap.tool),
-        ('fault', snap.fault),
+        ('fault', snap.fault), *mode_values(snap).items(),
     ]

@@ -9,6 +9,7 @@ Examples::
     lwr4_move pose 360 630 465 175 25 150 --lin    # straight line
     lwr4_move joints 0 30 0 -60 0 60 0             # degrees (--rad for radians)
     lwr4_move stop
+    lwr4_move mode joint_impedance                 # switch the control mode
 
 It waits for the motion to end and prints the reached pose, or the reason in plain words;
 the exit code says how it ended (listed in ``--help`` and ``msg_docs/ros_interface.md``).
@@ -28,6 +29,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from lwr4_fri_bridge.kinematics.pose import (kuka_from_matrix, matrix_from_kuka,
                                              quaternion_from_matrix)
+from lwr4_fri_bridge.loop.modes import ControlMode
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose, time_from_ns
 from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalState
 from nav_msgs.srv import GetPlan
@@ -230,8 +232,30 @@ def _run(args: argparse.Namespace, client: MoveClient) -> int:
                 print(f'could not put {name} back: {err}', file=sys.stderr)
 
 
+def _switch_mode(client: MoveClient, mode: str, timeout_s: float, wait_s: float) -> int:
+    """Set ``control_mode`` and wait for the switch (goal ``control_mode``) to end."""
+    start = time.time_ns()
+    client.set_parameter('control_mode', mode, timeout_s)
+
+    def ended() -> GoalReport | None:
+        last = GoalReport.from_last_values(client.status)
+        return last if (last and last.what == 'control_mode' and last.stamp_ns >= start
+                        and last.state.done) else None
+    if not client.spin_until(ended, wait_s):
+        raise TimedOut(f'the switch to {mode} did not end within {wait_s:g} s '
+                       f'({client.status.get("message", "no status")})')
+    goal = ended()
+    if goal.state is GoalState.SUCCEEDED:
+        print(f'control mode {mode}: {goal.reason}')
+        return EXIT_REACHED
+    print(f'the switch to {mode} failed: {goal.reason}', file=sys.stderr)
+    return EXIT_REFUSED if goal.state is GoalState.REFUSED else EXIT_FAILED
+
+
 def _command(args: argparse.Namespace, client: MoveClient) -> int:
     stamp = time.time_ns()
+    if args.command == 'mode':
+        return _switch_mode(client, args.mode, args.timeout, args.motion_timeout)
     if args.command == 'stop':
         result = client.call(Trigger, 'stop', Trigger.Request(), args.timeout)
         print(result.message)
@@ -305,6 +329,9 @@ def build_parser() -> argparse.ArgumentParser:
     joints.add_argument('--speed', type=float, help=SPEED_HELP)
     stop = sub.add_parser('stop', help='stop any motion')
     stop.set_defaults(speed=None)
+    mode = sub.add_parser('mode', help='switch the control mode (refused while a goal runs)')
+    mode.add_argument('mode', choices=[m.value for m in ControlMode])
+    mode.set_defaults(speed=None)
     parser.subparsers = {'pose': pose, 'joints': joints}
     return parser
 

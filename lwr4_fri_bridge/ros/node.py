@@ -37,6 +37,7 @@ from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.messages import LoopState
 from lwr4_fri_bridge.loop.ring import StateRing
 from lwr4_fri_bridge.realtime import keep_threads_on
+from lwr4_fri_bridge.ros.compliance import CompliancePort
 from lwr4_fri_bridge.ros.conversions import (joint_vector_from_msg, matrix_from_pose,
                                              ns_from_time, pose_stamped, time_from_ns)
 from lwr4_fri_bridge.ros.cycle_publisher import CyclePublisher
@@ -136,6 +137,8 @@ class BridgeNode(Node):
         self._publisher.start()
         self._recording = NodeRecording(self._ring.name)
         self._create_inputs()
+        self._compliance = CompliancePort(self, self._client, self._guarded, self._base_frame,
+                                          self._stream_group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._client.add_loop_listener(self.get_logger().error)
         placement = start.scheduling.describe()
@@ -145,7 +148,8 @@ class BridgeNode(Node):
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate run-time changes; a bad value is rejected with the reason."""
-        return apply_changes(self._client, params, lambda name: self.get_parameter(name).value)
+        return apply_changes(self._client, params, lambda name: self.get_parameter(name).value,
+                             getattr(self, '_compliance', None))
 
     # -- interfaces --------------------------------------------------------------------
     def _create_publishers(self) -> None:
@@ -195,6 +199,7 @@ class BridgeNode(Node):
         for level, line in self._events.observe(snap, seen_state(snap, now_ns),
                                                 self._goals.take_failed(), now_ns):
             self._log_event(level, line)
+        self._compliance.poll(snap)
         msg = motion_status(snap, *self._goals.poll(), now_ns=now_ns,
                             node=self._diagnostic_name)
         if msg != self._last_status:

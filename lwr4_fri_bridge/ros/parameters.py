@@ -24,6 +24,8 @@ from lwr4_fri_bridge.loop.ring import DEFAULT_SLOTS
 from lwr4_fri_bridge.motion import MotionLimits
 from lwr4_fri_bridge.realtime import LoopScheduling, plan_loop_scheduling, SCHEDULING_MODES
 from lwr4_fri_bridge.robot_types import N_JOINTS
+from lwr4_fri_bridge.ros import compliance
+from lwr4_fri_bridge.ros.compliance import COMPLIANCE_PARAMETERS, CompliancePort
 from lwr4_fri_bridge.ros.cycle_publisher import COUNT_EVERY_S, PUBLISH_PERIOD_S
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -137,6 +139,8 @@ def _table() -> tuple[ParameterSpec, ...]:
         ParameterSpec('record_directory', 'lwr4_bags',
                       'where ~/record creates its bags (relative: to the working directory)',
                       run_time=True),
+        *(ParameterSpec(name, default, text, run_time=True)
+          for name, default, text in COMPLIANCE_PARAMETERS),
     )
 
 
@@ -278,7 +282,8 @@ def limits_from(value: Callable[[str], object]) -> MotionLimits:
 
 
 def apply_changes(client: LoopClient, params: Sequence[Parameter],
-                  current: Callable[[str], object]) -> SetParametersResult:
+                  current: Callable[[str], object],
+                  port: CompliancePort | None = None) -> SetParametersResult:
     """
     Hand run-time changes to the loop; a bad value is rejected with the reason.
 
@@ -288,8 +293,14 @@ def apply_changes(client: LoopClient, params: Sequence[Parameter],
     :param client: the loop the values go to
     :param params: the parameters about to be set
     :param current: the value of a parameter now, by name
+    :param port: where the compliance parameters go (:mod:`~lwr4_fri_bridge.ros.compliance`)
     """
     limit_changes: dict[str, object] = {}
+    modes = {p.name: p.value for p in params if p.name in compliance.NAMES}
+    if modes and port is not None:
+        reason = port.apply(modes, current)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
     for param in params:
         name = param.name
         try:

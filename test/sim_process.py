@@ -9,7 +9,8 @@ on stdin, answering one line on stdout: ``torque T1 .. T7`` and ``wrench FX FY F
 (``RobotSimulator.apply_load``) answer ``ok``; ``summary`` answers the summary as JSON;
 ``record PATH`` writes the record and answers ``ok``; ``quit`` stops. A process of its own,
 so that nothing in the test process (its garbage collector, its threads) delays the KRC; it
-bridges ``FUNCTIONAL_MISSED_IN_ROW`` missed answers, as the other functional tests' do.
+bridges ``FUNCTIONAL_MISSED_IN_ROW`` missed answers, as the other functional tests' do,
+and runs at nice -10 where permitted.
 """
 
 from __future__ import annotations
@@ -71,6 +72,7 @@ class SimProcess:
 def _main() -> None:
     import gc
 
+    from lwr4_fri_bridge.realtime import raise_priority
     from lwr4_fri_bridge.sim.faults import FaultConfig
     from lwr4_fri_bridge.sim.simulator import RobotSimulator, SimulatorConfig
     from sim_helpers import FUNCTIONAL_MISSED_IN_ROW
@@ -80,6 +82,7 @@ def _main() -> None:
     sim = RobotSimulator(SimulatorConfig(remote=('127.0.0.1', port), cycle_ms=cycle_ms,
                                          record=True, faults=faults,
                                          max_missed_in_row=FUNCTIONAL_MISSED_IN_ROW))
+    raise_priority(0, -10)  # as the benchmarks: a real KRC is a machine of its own
     gc.collect()
     gc.freeze()
     sim.start()

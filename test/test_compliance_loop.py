@@ -25,7 +25,9 @@ import numpy as np
 import pytest
 from sim_process import SimProcess
 
-CYCLE_MS = 4
+#: 10 ms: statics and switches do not depend on the cycle (the model is implicit), and a
+#: longer cycle keeps the session clear of the scheduling stalls of a loaded 2-vCPU machine.
+CYCLE_MS = 10
 DT = CYCLE_MS * 1e-3
 DEFLECTION_TOLERANCE = 0.02
 DEFLECTION_FLOOR = 5e-5
@@ -33,6 +35,9 @@ SWITCH_S = 20.0
 SETTLE_S = 30.0
 JOINT_K = 500.0
 CART_K = (1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0)
+#: A shared 2-vCPU test machine stalls a process for over 100 ms now and then (the loop's
+#: default link timeout); what these tests judge does not depend on it.
+LINK_TIMEOUT_S = 1.0
 
 
 class Bench:
@@ -40,6 +45,7 @@ class Bench:
 
     def __init__(self, drives_off: bool = False, **loop) -> None:
         """Start both; wait for monitor mode."""
+        loop.setdefault('link_timeout_s', LINK_TIMEOUT_S)
         self.client = LoopClient.in_process(LoopConfig(bind_address='127.0.0.1', port=0, **loop))
         self.sim = SimProcess(self.client.address[1], CYCLE_MS, drives_off)
         self.client.wait_for(lambda s: s.state is LoopState.MONITOR, 10.0)
@@ -82,6 +88,7 @@ def test_joint_impedance_deflects_by_torque_over_stiffness(bench):
     assert start.control == FriControl.JNT_IMP
     bench.sim.apply_load(joint_torque=(0.0, 0.0, 0.0, 5.0, 0.0, 0.0, 0.0))
     snap = bench.settled(c.wait_for(lambda s: abs(s.tau_ext[3] - 5.0) < 1e-4, 5.0).cycle + 250)
+    assert snap.state is LoopState.COMMAND, snap.fault
     deflection = snap.q_msr[3] - snap.q_cmd[3]
     print(f'joint impedance: deflection {deflection:.6f} rad, tau/k {5.0 / JOINT_K:.6f} rad')
     assert deflection == pytest.approx(5.0 / JOINT_K, rel=DEFLECTION_TOLERANCE,
@@ -99,6 +106,7 @@ def test_cartesian_impedance_deflects_by_force_over_stiffness(bench):
     assert start.control == FriControl.CART_IMP
     bench.sim.apply_load(wrench=(0.0, 0.0, -10.0, 0.0, 0.0, 0.0))
     snap = bench.settled(c.wait_for(lambda s: abs(s.ft_ext[2] + 10.0) < 1e-4, 5.0).cycle + 250)
+    assert snap.state is LoopState.COMMAND, snap.fault
     error = _pose(snap.q_msr)[:3, 3] - _pose(snap.q_cmd)[:3, 3]
     print(f'Cartesian impedance: dz {error[2]:.6f} m, F/K {-10.0 / CART_K[2]:.6f} m, '
           f'dx {error[0]:.2e}, dy {error[1]:.2e}')
@@ -209,3 +217,4 @@ def test_fallback_reasons_of_the_impedance_checks_have_names():
     for reason in (FallbackReason.CMD_FLAGS_CHANGED, FallbackReason.SETPOINT_NOT_INITIALISED,
                    FallbackReason.GAIN_LIMIT, FallbackReason.CMD_FLAGS_INVALID):
         assert reason.name.lower().replace('_', ' ')
+

@@ -20,6 +20,7 @@ from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Snapshot
 from lwr4_fri_bridge.loop.modes import ControlMode, Gains, MODE_NUMBERS
+from lwr4_fri_bridge.loop.teach import TeachBook, timed_waypoints
 from lwr4_fri_bridge.robot_types import FriControl, LWR4_LIMITS
 import numpy as np
 import pytest
@@ -218,3 +219,25 @@ def test_fallback_reasons_of_the_impedance_checks_have_names():
                    FallbackReason.GAIN_LIMIT, FallbackReason.CMD_FLAGS_INVALID):
         assert reason.name.lower().replace('_', ' ')
 
+
+def test_teach_by_hand_guiding_then_replay_in_position_and_joint_impedance(bench):
+    """Waypoints taken while hand guided are replayed as a trajectory, ending on the last."""
+    c = bench.client
+    book = TeachBook()
+    start = bench.switch(ControlMode.HAND_GUIDING)
+    book.record(start.q_msr)
+    bench.sim.apply_load(joint_torque=(3.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0))
+    c.wait_for(lambda s: s.q_msr[0] - start.q_msr[0] > 0.03, 10.0)
+    book.record(c.latest().q_msr)
+    c.wait_for(lambda s: s.q_msr[0] - start.q_msr[0] > 0.06, 10.0)
+    bench.sim.apply_load(joint_torque=(0.0,) * 7)
+    book.record(bench.settled(c.latest().cycle).q_msr)
+    for mode in (ControlMode.POSITION, ControlMode.JOINT_IMPEDANCE):
+        bench.switch(mode)
+        back = c.move_joints(start.q_msr)
+        assert back.wait(20) is GoalStatus.SUCCEEDED, back.reason
+        here = c.latest().q_krc_cmd
+        replay = c.move_trajectory(timed_waypoints(here, book.waypoints, LWR4_LIMITS.velocity))
+        assert replay.wait(60) is GoalStatus.SUCCEEDED, replay.reason
+        end = c.wait_for(lambda s: s.goal_id == 0, 5.0)
+        assert end.q_cmd == pytest.approx(book.waypoints[-1], abs=1e-6)

@@ -8,6 +8,7 @@ from geometry_msgs.msg import WrenchStamped
 import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 from test_node import _lwr4_move, Bridge
 
 JOINT_K = 500.0
@@ -110,3 +111,27 @@ def test_mode_switch_is_refused_while_a_goal_runs_and_lwr4_move_goes_back(bridge
     result = _lwr4_move(bridge, 'mode', 'position')
     assert result.returncode == 0, result
     _wait_mode(bridge, 'position')
+
+
+def test_teach_services_record_clear_and_replay(bridge):
+    """Record two waypoints, replay them (goal teach/replay), clear; replay without refused."""
+    bridge.call(Trigger, 'teach/clear', Trigger.Request())
+    first = bridge.call(Trigger, 'teach/record', Trigger.Request())
+    assert first.success and first.message.startswith('waypoint 1:')
+    q0 = list(bridge.joints())
+    q1 = list(q0)
+    q1[0] += 0.2
+    bridge.pubs['joint_command'].publish(JointState(position=q1))
+    assert bridge.spin_until(lambda: abs(bridge.joints()[0] - q1[0]) < 1e-6
+                             and bridge.status.get('motion') == 'IDLE', 30.0)
+    assert bridge.call(Trigger, 'teach/record', Trigger.Request()).message.startswith(
+        'waypoint 2:')
+    replay = bridge.call(Trigger, 'teach/replay', Trigger.Request())
+    assert replay.success, replay.message
+    status = _last(bridge, 'teach/replay')
+    assert bridge.spin_until(lambda: bridge.status.get('last_goal') == 'teach/replay'
+                             and bridge.status.get('last_outcome') == 'SUCCEEDED', 60.0), status
+    assert abs(bridge.joints()[0] - q1[0]) < 1e-3
+    assert bridge.call(Trigger, 'teach/clear', Trigger.Request()).message == '2 waypoints cleared'
+    empty = bridge.call(Trigger, 'teach/replay', Trigger.Request())
+    assert not empty.success and 'no waypoints' in empty.message

@@ -50,6 +50,7 @@ from lwr4_fri_bridge.ros.goal_status import GoalTracker
 from lwr4_fri_bridge.ros.node_recording import NodeRecording
 from lwr4_fri_bridge.ros.parameters import (apply_changes, declare_parameters,
                                             declare_state_ring, read_startup)
+from lwr4_fri_bridge.ros.teach import TeachPort
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
@@ -139,6 +140,7 @@ class BridgeNode(Node):
         self._create_inputs()
         self._compliance = CompliancePort(self, self._client, self._guarded, self._base_frame,
                                           self._stream_group)
+        self._teach = TeachPort(self, self._client, self._guarded, self._goal_group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._client.add_loop_listener(self.get_logger().error)
         placement = start.scheduling.describe()

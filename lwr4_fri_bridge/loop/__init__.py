@@ -14,5 +14,7 @@ bookkeeping after each answer), ``handles`` (``MotionHandle``), ``transport`` (t
 process transports; a loop process that dies is started again), ``client``
 (``LoopClient``), ``process`` (the loop process's entry point), ``ring`` and
 ``ring_record`` (the shared-memory state ring the loop writes every cycle into and other
-processes read).
+processes read), ``modes`` (``ModeManager``: control modes, gains and their switch),
+``session_texts`` (what the session says about a measurement) and ``teach`` (teach
+waypoints and their replay timing).
 """

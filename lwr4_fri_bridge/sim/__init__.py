@@ -5,6 +5,8 @@ The KRC on the other end of the wire: ``lwr4_fri_sim`` (``python -m lwr4_fri_bri
 
 Processes that start it name the module through :data:`lwr4_fri_bridge.SIM_MODULE`.
 
-It runs the KRL handshake, grades the link, models the arm and injects faults. May import the
+It runs the KRL handshake, grades the link, models the arm (``arm_model``; the impedance
+strategies in ``impedance`` and ``impedance_arm``, what it checks in ``command_checks``) and
+injects faults and loads (``faults``, ``loads``). May import the
 ground floor, ``fri`` and ``kinematics``; nothing above (no motion, loop or ROS).
 """

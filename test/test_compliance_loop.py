@@ -13,12 +13,13 @@ A deflection must be tau/k (F/K) within ``DEFLECTION_TOLERANCE`` of it plus
 from __future__ import annotations
 
 import math
+import time
 
 from lwr4_fri_bridge.fri.handshake import FallbackReason
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.config import LoopConfig
-from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, Snapshot
+from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, MotionKind, Snapshot
 from lwr4_fri_bridge.loop.modes import ControlMode, Gains, MODE_NUMBERS
 from lwr4_fri_bridge.loop.teach import TeachBook, timed_waypoints
 from lwr4_fri_bridge.robot_types import FriControl, LWR4_LIMITS
@@ -241,3 +242,29 @@ def test_teach_by_hand_guiding_then_replay_in_position_and_joint_impedance(bench
         assert replay.wait(60) is GoalStatus.SUCCEEDED, replay.reason
         end = c.wait_for(lambda s: s.goal_id == 0, 5.0)
         assert end.q_cmd == pytest.approx(book.waypoints[-1], abs=1e-6)
+
+
+def _moves(c: LoopClient, send, what: str) -> None:
+    """Send ``send()`` every 20 ms for 0.6 s; the set-point must move, then come to rest."""
+    before = c.latest().q_cmd
+    start = time.monotonic()
+    while time.monotonic() - start < 0.6:
+        send()
+        time.sleep(0.02)
+    rest = c.wait_for(lambda s: s.motion is MotionKind.IDLE, 10.0)
+    assert rest.state is LoopState.COMMAND, (what, rest.fault)
+    assert max(abs(a - b) for a, b in zip(rest.q_cmd, before)) > 1e-3, what
+
+
+@pytest.mark.parametrize('mode', [ControlMode.JOINT_IMPEDANCE, ControlMode.CARTESIAN_IMPEDANCE])
+def test_stream_and_jogs_are_set_point_motions_in_impedance_modes(bench, mode):
+    """A streamed target, a joint jog and a Cartesian jog move the set-point in either mode."""
+    c = bench.client
+    q0 = bench.switch(mode).q_cmd
+    target = tuple(q + (0.05 if i == 0 else 0.0) for i, q in enumerate(q0))
+    _moves(c, lambda: c.stream_joints(target), 'stream')
+    _moves(c, lambda: c.jog_joints((0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 0.0)), 'joint jog')
+    _moves(c, lambda: c.jog_cartesian((0.03, 0.0, -0.03, 0.0, 0.0, 0.0), 'base'),
+           'Cartesian jog')
+    summary = bench.sim.summary()
+    assert summary['krc_errors'] == [] and summary['limit_violations'] == []

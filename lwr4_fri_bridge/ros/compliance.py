@@ -17,6 +17,7 @@ in cartesian_impedance); refused otherwise, as goals are.
 
 from __future__ import annotations
 
+import time
 from typing import Callable, Mapping
 
 from geometry_msgs.msg import WrenchStamped
@@ -46,6 +47,8 @@ COMPLIANCE_PARAMETERS = (
 )
 NAMES = frozenset(name for name, _, _ in COMPLIANCE_PARAMETERS)
 _GAINS = ('joint_stiffness', 'joint_damping', 'cartesian_stiffness', 'cartesian_damping')
+#: ``control_mode`` follows the loop's mode once they have differed this long, s.
+FOLLOW_AFTER_S = 1.0
 #: ``Snapshot.control_mode`` -> the parameter's value.
 MODE_VALUES = tuple(mode.value for mode in ControlMode)
 #: The keys :func:`mode_values` adds to ``~/motion_status`` and ``/diagnostics``, in order.
@@ -92,6 +95,7 @@ class CompliancePort:
         self._guarded = guarded
         self._base_frame = base_frame
         self._switch: MotionHandle | None = None
+        self._differs_since: float | None = None
         self._reverting = False
         node.create_subscription(Float64MultiArray, '~/additional_torque', self._on_torque, 10,
                                  callback_group=group)
@@ -127,23 +131,37 @@ class CompliancePort:
             return 'refused: a control-mode switch is under way'
         self._switch = self._guarded('control_mode', self._node.get_clock().now().nanoseconds,
                                      lambda: self._client.set_control_mode(value))
-        return ''
+        return '' if self._switch is not None else 'refused (the reason is on ~/motion_status)'
 
     def poll(self, snap: Snapshot | None) -> None:
-        """Put ``control_mode`` back to the arm's mode after a failed switch (status timer)."""
+        """
+        Keep ``control_mode`` on the arm's mode (status timer).
+
+        After a failed switch it goes back at once; otherwise it follows the loop once they
+        have differed for :data:`FOLLOW_AFTER_S` (a loop process started again begins in
+        position; a snapshot may lag the end of a switch by a cycle or two).
+        """
         switch = self._switch
-        if switch is None or not switch.done or snap is None:
+        if snap is None or (switch is not None and not switch.done):
             return
-        self._switch = None
-        if switch.status is not GoalStatus.SUCCEEDED:
-            actual = MODE_VALUES[snap.control_mode]
-            self._node.get_logger().error(f'control_mode switch failed: {switch.reason}; '
-                                          f'control_mode is {actual} again')
-            self._reverting = True
-            try:
-                self._node.set_parameters([Parameter('control_mode', value=actual)])
-            finally:
-                self._reverting = False
+        actual = MODE_VALUES[snap.control_mode]
+        if self._node.get_parameter('control_mode').value == actual:
+            self._switch, self._differs_since = None, None
+            return
+        failed = switch is not None and switch.status is not GoalStatus.SUCCEEDED
+        now = time.monotonic()
+        if self._differs_since is None:
+            self._differs_since = now
+        if not failed and now - self._differs_since < FOLLOW_AFTER_S:
+            return
+        self._switch, self._differs_since = None, None
+        why = f'the switch failed: {switch.reason}' if failed else 'the loop runs it'
+        self._node.get_logger().error(f'control_mode is {actual} again: {why}')
+        self._reverting = True
+        try:
+            self._node.set_parameters([Parameter('control_mode', value=actual)])
+        finally:
+            self._reverting = False
 
     def _on_torque(self, msg: Float64MultiArray) -> None:
         self._guarded('additional_torque', 0,

@@ -9,8 +9,8 @@ on stdin, answering one line on stdout: ``torque T1 .. T7`` and ``wrench FX FY F
 (``RobotSimulator.apply_load``) answer ``ok``; ``summary`` answers the summary as JSON;
 ``record PATH`` writes the record and answers ``ok``; ``quit`` stops. A process of its own,
 so that nothing in the test process (its garbage collector, its threads) delays the KRC; it
-bridges ``FUNCTIONAL_MISSED_IN_ROW`` missed answers, as the other functional tests' do,
-and runs at nice -10 where permitted.
+bridges ``MISSED_IN_ROW`` missed answers in a row (100 ms at the bench's 10 ms: these
+tests judge statics and switches, not the link) and runs at nice -10 where permitted.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ import subprocess
 import sys
 
 SCRIPT = Path(__file__)
+#: Missed answers in a row the simulated KRC bridges.
+MISSED_IN_ROW = 10
 
 
 class SimProcess:
@@ -75,13 +77,12 @@ def _main() -> None:
     from lwr4_fri_bridge.realtime import raise_priority
     from lwr4_fri_bridge.sim.faults import FaultConfig
     from lwr4_fri_bridge.sim.simulator import RobotSimulator, SimulatorConfig
-    from sim_helpers import FUNCTIONAL_MISSED_IN_ROW
 
     port, cycle_ms = int(sys.argv[1]), int(sys.argv[2])
     faults = FaultConfig(drives_off_at_s=0.0) if 'off' in sys.argv[3:] else FaultConfig()
     sim = RobotSimulator(SimulatorConfig(remote=('127.0.0.1', port), cycle_ms=cycle_ms,
                                          record=True, faults=faults,
-                                         max_missed_in_row=FUNCTIONAL_MISSED_IN_ROW))
+                                         max_missed_in_row=MISSED_IN_ROW))
     raise_priority(0, -10)  # as the benchmarks: a real KRC is a machine of its own
     gc.collect()
     gc.freeze()

@@ -150,6 +150,7 @@ def test_round_trip_through_every_mode_with_a_motion_in_each_and_no_jump(bench, 
     bench.sim.apply_load(joint_torque=(0.0,) * 7)
     rest = bench.settled(c.latest().cycle)
     later = c.wait_for(lambda s: s.cycle > rest.cycle + 250, 10.0)
+    assert later.state is LoopState.COMMAND, later.fault
     assert abs(later.q_msr[0] - rest.q_msr[0]) < 1e-3, 'hand guiding did not hold the arm'
     assert later.jnt_stiffness == (0.0,) * 7
     assert later.q_cmd == pytest.approx(later.q_msr, abs=1e-5)

@@ -315,3 +315,19 @@ def test_a_krc_restarted_on_the_same_port_is_followed_after_a_silence():
     finally:
         ep.close()
         krc.close()
+
+
+def test_a_krc_command_a_float32_cannot_mirror_is_dropped_not_raised(endpoint, krc):
+    """
+    Found by fuzzing: cmdJntPos + offset beyond float32 made answer_mirror raise.
+
+    A first measurement has nothing to be compared with; with 3e38 in both the KRC's
+    command and its FRI offset the mirrored sum cannot be packed (OverflowError).
+    """
+    huge = (3e38,) * 7
+    krc.send(1, cmd_jnt_pos=huge, cmd_jnt_pos_fri_offset=huge)
+    assert endpoint.recv(0.2) is None
+    assert endpoint.stats.rejected[RejectReason.OUT_OF_RANGE] == 1
+    with pytest.raises(EndpointError, match='no measurement received yet'):
+        endpoint.answer_mirror()
+    _exchange(endpoint, krc, 2)

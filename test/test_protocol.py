@@ -188,6 +188,20 @@ def test_non_finite_joint_values_are_rejected():
         assert info.value.reason is RejectReason.NON_FINITE
 
 
+@pytest.mark.parametrize('field', ['msr_jnt_pos', 'cmd_jnt_pos', 'cmd_jnt_pos_fri_offset'])
+def test_joint_values_beyond_one_turn_are_rejected(field):
+    """A finite joint value no arm reaches is refused; one turn itself is still taken."""
+    turn = p.MAX_JOINT_VALUE_RAD
+    edge = MeasurementPacket()._replace(**{field: (_f32(turn) - 1e-6, -_f32(turn) + 1e-6)
+                                            + (0.0,) * 5})
+    p.decode_measurement(p.encode_measurement(edge))
+    for bad in (turn + 1e-3, -3e38):
+        packet = MeasurementPacket()._replace(**{field: (0.0,) * 6 + (bad,)})
+        with pytest.raises(ProtocolError, match='beyond one turn') as info:
+            p.decode_measurement(p.encode_measurement(packet))
+        assert info.value.reason is RejectReason.OUT_OF_RANGE
+
+
 def test_measurement_writer_writes_what_encode_measurement_does():
     """The reused-buffer writer repacks changed fields only, yet gives the same bytes."""
     writer = p.MeasurementWriter()

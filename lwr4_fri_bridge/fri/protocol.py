@@ -14,8 +14,8 @@ Units on the wire are SI: rad, m, Nm, N, s. Frames are 3x4 row-major ``[R|p]`` w
 translation at indices 3, 7, 11. The Jacobian rows are X, Y, Z, RZ, RY, RX and wrenches
 are Fx, Fy, Fz, Tz, Ty, Tx (note the reversed rotation order).
 
-Everything here is pure (stdlib only) and allocation-light: decoding is one
-``unpack_from`` plus slicing, encoding is one ``pack_into`` a caller-owned buffer.
+Everything here is pure (stdlib only) and allocation-light: decoding is one ``unpack_from``
+plus slicing, encoding is one ``pack_into`` a caller-owned buffer.
 """
 
 from __future__ import annotations
@@ -50,6 +50,9 @@ CMD_CARTDAMP = 0x2000
 
 #: Drive power with all seven drives on (one bit per drive, A1 = bit 0).
 POWER_ALL_ON = 0x7F
+#: No LWR4 joint turns past 170 deg: a joint value (measured, commanded, FRI offset) beyond one
+#: turn, rad, is garbage; the bound also keeps the mirrored sum far inside a float32.
+MAX_JOINT_VALUE_RAD = 2.0 * math.pi
 
 
 class Field(NamedTuple):
@@ -58,12 +61,10 @@ class Field(NamedTuple):
     spec_name: str
     attr: str
     code: str
-    count: int
+    count: int = 1
 
 
-def _f(spec_name: str, attr: str, code: str, count: int = 1) -> Field:
-    return Field(spec_name, attr, code, count)
-
+_f = Field
 
 _HEADER_FIELDS = (
     _f('head.sendSeqCount', 'send_seq_count', 'H'),
@@ -152,9 +153,8 @@ CMD_STRUCT_LE = _struct_for(CMD_FIELDS)
 #: The header alone (the same in both datagrams), for a cheap first look at any datagram.
 HEADER_STRUCT_LE = _struct_for(_HEADER_FIELDS)
 
-assert MSR_STRUCT_LE.size == MSR_SIZE, MSR_STRUCT_LE.size
-assert CMD_STRUCT_LE.size == CMD_SIZE, CMD_STRUCT_LE.size
-assert HEADER_STRUCT_LE.size == HEADER_SIZE, HEADER_STRUCT_LE.size
+assert (MSR_STRUCT_LE.size, CMD_STRUCT_LE.size, HEADER_STRUCT_LE.size) == (
+    MSR_SIZE, CMD_SIZE, HEADER_SIZE)
 
 
 class FieldSpan(NamedTuple):
@@ -204,9 +204,8 @@ CMD_KRL_BOOL = field_span(CMD_FIELDS, 'krl.boolData')
 CMD_KRL_FILL = field_span(CMD_FIELDS, 'krl.fill')
 #: ``$FRI_FRM_INT[k]`` alone is ``CMD_KRL_INT_ITEMS[k - 1]``.
 CMD_KRL_INT_ITEMS = tuple(element_span(CMD_FIELDS, 'krl.intData', i) for i in range(USER_SIZE))
-#: The command's ``cmdFlags``.
+#: The command's ``cmdFlags`` and ``jntPos[7]``.
 CMD_FLAGS = field_span(CMD_FIELDS, 'cmd.cmdFlags')
-#: The command's ``jntPos[7]``.
 CMD_JNT_POS = field_span(CMD_FIELDS, 'cmd.jntPos')
 #: The measurement's ``intf.state`` and ``robot.power``.
 MSR_STATE = field_span(MSR_FIELDS, 'intf.state')
@@ -215,8 +214,7 @@ MSR_POWER = field_span(MSR_FIELDS, 'robot.power')
 
 def _slices(table: tuple[Field, ...]) -> tuple[tuple[int, int, bool], ...]:
     """Flat-tuple (start, stop, is_scalar) for each field, in table order."""
-    out = []
-    pos = 0
+    out, pos = [], 0
     for f in table:
         out.append((pos, pos + f.count, f.count == 1))
         pos += f.count
@@ -230,6 +228,7 @@ class RejectReason(enum.Enum):
     WRONG_ID = 'wrong datagram id'
     WRONG_PACKET_SIZE = 'packetSize field disagrees with the datagram length'
     NON_FINITE = 'non-finite joint values'
+    OUT_OF_RANGE = 'joint values beyond one turn'
 
 
 def _zeros(n: int) -> tuple[float, ...]:
@@ -376,8 +375,8 @@ def decode_measurement(data: bytes | bytearray | memoryview) -> MeasurementPacke
 
     :param data: exactly 916 bytes
     :return: the decoded packet
-    :raises ProtocolError: wrong length, wrong datagram id, a ``packetSize`` field that
-        disagrees, or non-finite joint values (``reason`` is a :class:`RejectReason`)
+    :raises ProtocolError: wrong length, datagram id or ``packetSize`` field, non-finite
+        joint values or one beyond :data:`MAX_JOINT_VALUE_RAD` (``reason``: a RejectReason)
     """
     _check_header(data, MSR_SIZE, DATAGRAM_ID_MSR)
     items = list(_MSR_GROUP(MSR_STRUCT_LE.unpack_from(data)))
@@ -385,12 +384,13 @@ def decode_measurement(data: bytes | bytearray | memoryview) -> MeasurementPacke
         value = items[index]
         items[index] = members.get(value, value)
     packet = _new_tuple(MeasurementPacket, items)
-    # The sum of floats is finite only if every term is: one cheap check for NaN/inf.
-    if not math.isfinite(sum(packet.msr_jnt_pos) + sum(packet.cmd_jnt_pos)
-                         + sum(packet.cmd_jnt_pos_fri_offset)):
-        raise ProtocolError(RejectReason.NON_FINITE,
-                            'non-finite joint values in measurement '
-                            f'{packet.send_seq_count}: msrJntPos={packet.msr_jnt_pos}')
+    joints = packet.msr_jnt_pos + packet.cmd_jnt_pos + packet.cmd_jnt_pos_fri_offset
+    # The sum is finite only if every term is (no NaN, no inf); then the range.
+    if not (math.isfinite(sum(joints)) and -MAX_JOINT_VALUE_RAD <= min(joints)
+            and max(joints) <= MAX_JOINT_VALUE_RAD):
+        why = RejectReason.OUT_OF_RANGE if math.isfinite(sum(joints)) else RejectReason.NON_FINITE
+        raise ProtocolError(why, f'{why.value} in measurement {packet.send_seq_count} '
+                            f'(msrJntPos, cmdJntPos, cmdJntPosFriOffset): {joints}')
     return packet
 
 

@@ -14,10 +14,11 @@ import pickle
 from lwr4_fri_bridge.errors import JointLimitError, MotionError, UnreachableError
 from lwr4_fri_bridge.kinematics import elbow_angle, forward_kinematics, inverse_kinematics
 from lwr4_fri_bridge.kinematics.pose import matrix_from_kuka
-from lwr4_fri_bridge.motion import (cartesian_step, CartesianJog, CommandGuard, joint_step,
-                                    JointJog, JointMotion, JointStream, LinearMotion, LinearPath,
-                                    MotionLimits, MotionState, plan_linear, Setpoint, StopMotion,
-                                    stream_violations)
+from lwr4_fri_bridge.motion import (cartesian_step, cartesian_step_path, CartesianJog,
+                                    CommandGuard, joint_step, JointJog, JointMotion,
+                                    JointStream, LinearMotion, LinearPath, MotionLimits,
+                                    MotionState, plan_linear, plan_linear_path, Setpoint,
+                                    StopMotion, stream_violations)
 from lwr4_fri_bridge.motion.transforms import matrix_rotvec, rotvec_matrix
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS, N_JOINTS
 import numpy as np
@@ -576,6 +577,17 @@ def test_lin_refused_when_out_of_reach():
     with pytest.raises(UnreachableError, match='leaves the reach at') as info:
         LinearPath.plan(LIMITS, Q0, goal)
     assert info.value.distance_m > 0.0
+
+
+@pytest.mark.parametrize('far_m', [1e200, 1e308])
+def test_lin_and_step_to_a_goal_beyond_any_float_square_are_refused_as_out_of_reach(far_m):
+    """Found by fuzzing ~/move_linear: a goal 1e200 m away raised OverflowError."""
+    goal = forward_kinematics(Q0)
+    goal[2, 3] = far_m
+    with pytest.raises(UnreachableError, match='leaves the reach at'):
+        plan_linear_path(LIMITS, Setpoint.at_rest(Q0), goal)
+    with pytest.raises(UnreachableError, match='leaves the reach at'):
+        cartesian_step_path(LIMITS, Setpoint.at_rest(Q0), (0.0, 0.0, far_m), (0.0, 0.0, 0.0))
 
 
 def test_lin_refused_through_a_joint_limit():

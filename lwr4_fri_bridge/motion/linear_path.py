@@ -134,7 +134,7 @@ class LinearPath:
         angle = math.sqrt(rx * rx + ry * ry + rz * rz)
         axis = (rx / angle, ry / angle, rz / angle) if angle > 0.0 else (1.0, 0.0, 0.0)
         for name, value in (('_p0', p0), ('_dp', dp), ('_r0', r0), ('_axis', axis),
-                            ('angle', angle), ('length', math.sqrt(sum(d * d for d in dp))),
+                            ('angle', angle), ('length', math.hypot(*dp)),
                             ('_ik_limits', soft_joint_limits(self.limits))):
             object.__setattr__(self, name, value)
 
@@ -278,8 +278,8 @@ class LinearPath:
 
     def _sample_joints(self) -> list[list[float]]:
         """Solve the path at its samples; raise where it leaves the reach, range or branch."""
-        n = int(math.ceil(max(self.length / SAMPLE_STEP_M, self.angle / SAMPLE_STEP_RAD)))
-        n = min(MAX_SAMPLES, max(MIN_SAMPLES, n))
+        steps = max(self.length / SAMPLE_STEP_M, self.angle / SAMPLE_STEP_RAD)  # inf if far out
+        n = min(MAX_SAMPLES, max(MIN_SAMPLES, math.ceil(min(steps, MAX_SAMPLES))))
         q_start = list(self.q_start)
         table = [q_start]
         seed = q_start

@@ -192,8 +192,8 @@ def test_non_finite_joint_values_are_rejected():
 def test_joint_values_beyond_one_turn_are_rejected(field):
     """A finite joint value no arm reaches is refused; one turn itself is still taken."""
     turn = p.MAX_JOINT_VALUE_RAD
-    edge = MeasurementPacket()._replace(**{field: (_f32(turn) - 1e-6, -_f32(turn) + 1e-6)
-                                            + (0.0,) * 5})
+    inside = (_f32(turn) - 1e-6, -_f32(turn) + 1e-6) + (0.0,) * 5
+    edge = MeasurementPacket()._replace(**{field: inside})
     p.decode_measurement(p.encode_measurement(edge))
     for bad in (turn + 1e-3, -3e38):
         packet = MeasurementPacket()._replace(**{field: (0.0,) * 6 + (bad,)})

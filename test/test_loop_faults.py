@@ -49,7 +49,7 @@ def _goal_from(snap: Snapshot, deltas_deg: dict[int, float]) -> tuple[float, ...
     return tuple(q)
 
 
-def assert_executed_within_limits(rec: dict) -> None:
+def assert_executed_within_limits(rec: dict, dt: float = DT) -> None:
     """
     Check what the KRC executed: :func:`assert_within_limits` on the in-time answers.
 
@@ -59,7 +59,7 @@ def assert_executed_within_limits(rec: dict) -> None:
     """
     in_time = rec['cmd_status'] == CommandStatus.IN_TIME
     assert_within_limits({k: (v[in_time] if k.startswith('cmd_') else v)
-                          for k, v in rec.items()})
+                          for k, v in rec.items()}, dt)
 
 
 def _eventually(predicate, timeout_s: float, what: str) -> None:
@@ -246,6 +246,23 @@ def test_a_link_timeout_in_command_mode_brakes_jerk_limited_from_the_last_comman
     c.wait_for(lambda s: s.state is LoopState.MONITOR and s.motion is MotionKind.IDLE, 10.0)
     again = c.move_joints(_goal_from(c.latest(), {0: -5.0}))
     assert again.wait(20) is GoalStatus.SUCCEEDED, again
+    assert_executed_within_limits(rig.finish())
+
+
+def test_a_goal_posted_while_the_arm_is_handed_back_runs_in_the_next_session(make_rig):
+    """
+    Found by the fault campaign: a goal that came while the loop had asked for monitor mode.
+
+    It was started in the session the KRC was leaving, then neither moved nor ended. It now
+    waits for the next session (the loop asks for command mode again) and is reached.
+    """
+    rig = make_rig()
+    c = rig.client
+    c.request_command_mode(True).wait(2.0)
+    snap = c.wait_for(lambda s: s.state is LoopState.COMMAND, 10.0)
+    c.request_command_mode(False)
+    handle = c.move_joints(_goal_from(snap, {0: 5.0}))  # the same cycle as the release
+    assert handle.wait(20.0) is GoalStatus.SUCCEEDED, handle
     assert_executed_within_limits(rig.finish())
 
 

@@ -106,11 +106,12 @@ class ControlLoop:
         self._modes = ModeManager(self._endpoint, self._goals, config.mode_switch_timeout_s)
         self._q_msr: tuple[float, ...] = (0.0,) * N_JOINTS
         self._want_command = False
+        #: We asked for monitor mode in command mode: a motion posted now waits for the next
+        #: session (the KRC is leaving this one), and the KRC leaving is not a fallback.
+        self._releasing = False
         self._request_t = 0.0
         self._q_sent: tuple[float, ...] = (0.0,) * N_JOINTS
-        self._fault = ''
-        self._timeouts = 0
-        self._lost_seen = 0
+        self._fault, self._timeouts, self._lost_seen = '', 0, 0
         self._snapshots = SnapshotMaker(config.velocity_cutoff_hz)
         self._armed: tuple[float, ...] | None = None
         #: A link timeout came in command mode: the executor brakes if the KRC resumes.
@@ -341,7 +342,7 @@ class ControlLoop:
 
     def _enter_command(self, q0: tuple[float, ...], msr: MeasurementPacket) -> None:
         self._state = LoopState.COMMAND
-        self._want_command = True
+        self._want_command, self._releasing = True, False
         self._fault = ''
         self._executor.enter(q0)
         self._modes.entered(msr)
@@ -361,11 +362,12 @@ class ControlLoop:
         return self._modes.command(q, self._q_msr)
 
     def _leave_command_mode(self) -> None:
-        self._want_command = False
+        self._want_command, self._releasing = False, True
         self._endpoint.set_krl_int(handshake.REQUEST_INDEX, handshake.REQUEST_MONITOR)
 
     def _on_fallback(self, msr: MeasurementPacket) -> tuple[float, ...]:
-        if not self._want_command and msr.power:
+        releasing, self._releasing = self._releasing, False
+        if (releasing or not self._want_command) and msr.power:
             # We asked for monitor mode ourselves: a normal end of the session.
             self._state = LoopState.MONITOR
             self._executor.leave()
@@ -451,7 +453,7 @@ class ControlLoop:
             elif kind is RequestKind.SET_TOOL:
                 self._executor.set_tool(request.payload)
                 goals.report(request.goal_id, GoalStatus.SUCCEEDED, 'tool set')
-            elif self._state is LoopState.COMMAND:
+            elif self._state is LoopState.COMMAND and not self._releasing:
                 self._executor.start(request)
             elif kind is RequestKind.STOP:
                 goals.fail_pending('stopped')

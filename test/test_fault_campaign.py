@@ -21,8 +21,10 @@ missed answers (two in a row, as a real KRC counts them) is an allowed end of an
 the KRC recorded it: the faults cause them, and so does a 2-core VM shared with CPU hogs and
 other loops at nice -20. A 20 ms cycle, the simulator at nice -10 (a controller of its own,
 as in the benchmarks), the loop at its nice -20 and a link timeout of 0.3 s keep most of
-the machine's own stalls out of the outcomes; the invariants hold at any cycle time. The rows with bigger faults and longer runs are in
-``benchmarks/fault_campaign.py``, which runs this table and more with the same checks.
+the machine's own stalls out of the outcomes; the invariants hold at any cycle time.
+
+The rows with bigger faults (30 % loss, command loss) are in ``benchmarks/fault_campaign.py``,
+which runs this table and those with the same checks.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ Soak: the node for ``--minutes`` at 1 ms under random goal storms from three cli
 
 In one run, in this order:
 
-1. the echo floor (``bench_common.echo_floor``, command mode) for ``--echo-seconds``: the
+1. the echo floor (``bench_common.echo_floor``, command mode) for ``--echo-seconds``, on the
+   CPU and at the priority the node's loop process gets (``loop_scheduling`` auto): the
    missed answers and fallbacks of a remote as fast as a bare UDP echo on this machine now;
 2. the node (its loop process inside) at the simulator (1 ms, ``--record`` of every command
    and cycle), ``lwr4_record --node`` beside it, and three client processes (``soak.py
@@ -29,7 +30,6 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 import json
-import math
 import os
 from pathlib import Path
 import random
@@ -44,8 +44,9 @@ BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH.parent / 'test'))
 
 from bench_common import echo_floor, fallbacks, RingTap, start_simulator  # noqa: E402
-from bench_node import _children, _count_bag, _free_port, NODE  # noqa: E402
+from bench_node import _children, _count_bag, _free_port, NODE, scheduled_as  # noqa: E402
 from lwr4_fri_bridge.motion import stream_violations  # noqa: E402
+from lwr4_fri_bridge.realtime import plan_loop_scheduling  # noqa: E402
 from lwr4_fri_bridge.sim.krc import CommandStatus  # noqa: E402
 import numpy as np  # noqa: E402
 from test_control_loop import _runs, LIMITS  # noqa: E402
@@ -207,8 +208,23 @@ class RssSampler:
         self._stop.set()
         self._thread.join()
         rows = np.array([r for r in self.rows if all(r)] or self.rows)
-        return '; '.join(f'{name} {rows[0, i]:.1f} -> {rows[-1, i]:.1f} (max {rows[:, i].max():.1f})'
-                         for i, name in enumerate(self.pids))
+        return '; '.join(f'{name} {rows[0, i]:.1f} -> {rows[-1, i]:.1f} '
+                         f'(max {rows[:, i].max():.1f})' for i, name in enumerate(self.pids))
+
+
+def start_recorder(bag: Path, timeout_s: float = 60.0) -> tuple[subprocess.Popen, str]:
+    """Start ``lwr4_record --node`` once the node answers with its ring; return it and the ring."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        proc = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.ros.recorder', '-o',
+                                 str(bag), '--node', NODE], stdout=subprocess.PIPE, text=True)
+        line = proc.stdout.readline()
+        if 'recording ring' in line:
+            return proc, line.split('recording ring', 1)[1].split()[0]
+        proc.wait(timeout=30.0)  # the node is not up yet: it has no state_ring parameter
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'lwr4_record did not start: {line!r}')
+        time.sleep(1.0)
 
 
 def limit_checks(rec: dict, dt: float) -> dict:
@@ -242,18 +258,17 @@ def main() -> None:
           f'{args.echo_seconds:g} s', flush=True)
     with tempfile.TemporaryDirectory() as name:
         tmp = Path(name)
-        floor = echo_floor(args.echo_seconds, tmp / 'echo.json', command_mode=True)
+        plan = plan_loop_scheduling('auto')  # the node's default: the floor runs the same way
+        with scheduled_as(plan) as how:
+            floor = echo_floor(args.echo_seconds, tmp / 'echo.json', command_mode=True)
+        print(f'echo floor ran on {how}', flush=True)
         port = _free_port()
         node = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.ros.node', '--ros-args',
                                  '-p', f'fri_port:={port}', '-p', 'bind_address:=127.0.0.1'])
         procs: list[subprocess.Popen] = [node]
         try:
-            recorder = subprocess.Popen([sys.executable, '-m', 'lwr4_fri_bridge.ros.recorder',
-                                         '-o', str(tmp / 'bag'), '--node', NODE],
-                                        stdout=subprocess.PIPE, text=True)
+            recorder, ring = start_recorder(tmp / 'bag')
             procs.append(recorder)
-            line = recorder.stdout.readline()
-            ring = line.split('recording ring', 1)[1].split()[0].strip(':,')
             tap = RingTap(ring, 'stamp_ns')
             sim = start_simulator(port, seconds + 10.0, tmp / 'soak.json',
                                   extra=('--record', str(tmp / 'soak.npz')))
@@ -299,7 +314,7 @@ def main() -> None:
               f'{fallbacks(s)} ({60.0 * fallbacks(s) / s["duration_s"]:.2f}/min), latency p99 '
               f'{s["latency_us"]["p99"]:.0f} us, sessions {s.get("sessions")}')
     reasons = Counter(t['reason'] for t in soak['transitions'] if t['phase'] == 'FAULT')
-    print(f'soak fallbacks by the KRC\'s reason: {dict(reasons)}; limit violations the KRC '
+    print(f"soak fallbacks by the KRC's reason: {dict(reasons)}; limit violations the KRC "
           f'saw: {len(soak["limit_violations"])}')
     sent, ends = Counter(), Counter()
     for k, r in enumerate(results):

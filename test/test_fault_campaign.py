@@ -40,6 +40,7 @@ import time
 from lwr4_fri_bridge.loop.messages import GoalStatus, LoopState, MotionKind
 from lwr4_fri_bridge.robot_types import FriQuality
 import numpy as np
+from process_helpers import pause
 import pytest
 from test_loop_faults import _goal_from, assert_executed_within_limits, FaultRig
 
@@ -142,7 +143,7 @@ def run_row(tmp: Path, row: Row, *, override: float = 0.5) -> RowResult:
             c.wait_for(lambda s: s.motion is MotionKind.JOINT and abs(s.qd_est[0]) > 0.3, 20.0)
             sim = rig.sims[-1]
             if row.action == 'sigstop':
-                os.kill(sim.pid, signal.SIGSTOP)
+                pause(sim.pid)
                 time.sleep(row.stop_s)
                 os.kill(sim.pid, signal.SIGCONT)
             else:

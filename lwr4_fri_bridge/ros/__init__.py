@@ -7,7 +7,9 @@ The ROS 2 side: the ``lwr4_fri_bridge`` node and its clients.
 checks), ``diagnostics`` (its status messages from snapshots), ``goal_status`` (the goal
 vocabulary the node and its clients share), ``conversions`` (messages <-> core types),
 ``move_cli`` (``lwr4_move``), ``demo`` (``lwr4_demo``), ``compliance`` (the control-mode and
-gain parameters, the additional-load topics) and ``teach`` (the teach services).
+gain parameters, the additional-load topics), ``teach`` (the teach services) and
+``client_messages`` (what the clients build and read: goal poses, parameter values, the
+latched status QoS).
 ``cycle_publisher`` is the node's thread that publishes every cycle from the loop's state
 ring, with the CDR templates
 of the per-cycle topics (``cdr``, ``cycle_topics``); ``lwr4_record`` (``recorder``) and the

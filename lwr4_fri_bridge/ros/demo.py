@@ -22,9 +22,10 @@ import time
 
 from lwr4_fri_bridge import SIM_MODULE
 from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix
+from lwr4_fri_bridge.ros.client_messages import format_kuka, pose_msg
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose
 from lwr4_fri_bridge.ros.goal_status import GoalState
-from lwr4_fri_bridge.ros.move_cli import format_kuka, MoveClient, pose_msg
+from lwr4_fri_bridge.ros.move_cli import MoveClient
 from nav_msgs.srv import GetPlan
 import rclpy
 

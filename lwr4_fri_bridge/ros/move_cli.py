@@ -27,18 +27,18 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from lwr4_fri_bridge.kinematics.pose import (kuka_from_matrix, matrix_from_kuka,
-                                             quaternion_from_matrix)
+from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix
 from lwr4_fri_bridge.loop.modes import ControlMode
+from lwr4_fri_bridge.ros.client_messages import (format_kuka, LATCHED, parameter_value,
+                                                 pose_msg)
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose, time_from_ns
 from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalState
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -84,11 +84,9 @@ class MoveClient(Node):
         """Create the clients and subscriptions for the bridge node at ``bridge``."""
         super().__init__('lwr4_move')
         self._bridge = bridge.rstrip('/')
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                             reliability=ReliabilityPolicy.RELIABLE)
         self.status: dict[str, str] = {}
         self.create_subscription(DiagnosticStatus, f'{self._bridge}/motion_status',
-                                 self._on_status, latched)
+                                 self._on_status, LATCHED)
         self.joint_pub = self.create_publisher(JointState, f'{self._bridge}/joint_command', 10)
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
@@ -150,13 +148,8 @@ class MoveClient(Node):
         :param value: a str, a number, or a ``ParameterValue`` as :meth:`get_parameter_value`
             returned it
         """
-        if isinstance(value, ParameterValue):
-            pv = value
-        elif isinstance(value, str):
-            pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
-        else:
-            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
-        request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)])
+        request = SetParameters.Request(
+            parameters=[ParameterMsg(name=name, value=parameter_value(value))])
         result = self.call(SetParameters, 'set_parameters', request, timeout_s).results[0]
         if not result.successful:
             raise Refused(f'the bridge refused {name} = {value!r}: {result.reason}')
@@ -170,23 +163,6 @@ class MoveClient(Node):
             raise TimedOut(f'the motion did not end within {timeout_s:g} s '
                            f'({self.status.get("message", "no status")})')
         return ended()
-
-
-def pose_msg(values_mm_deg: list[float], stamp_ns: int) -> PoseStamped:
-    """Return a PoseStamped (base frame, metres) for KUKA X Y Z (mm) A B C (deg)."""
-    matrix = matrix_from_kuka(values_mm_deg)
-    msg = PoseStamped()
-    msg.header.stamp = time_from_ns(stamp_ns)
-    p, o = msg.pose.position, msg.pose.orientation
-    p.x, p.y, p.z = (float(v) for v in matrix[:3, 3])
-    o.x, o.y, o.z, o.w = quaternion_from_matrix(matrix)
-    return msg
-
-
-def format_kuka(values: tuple[float, ...]) -> str:
-    """Format X, Y, Z (mm) and A, B, C (deg)."""
-    return ('X {:8.2f}  Y {:8.2f}  Z {:8.2f} mm   A {:8.3f}  B {:8.3f}  C {:8.3f} deg'
-            .format(*values))
 
 
 def _report(client: MoveClient, goal: GoalReport) -> int:

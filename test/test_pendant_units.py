@@ -1,0 +1,139 @@
+# Copyright 2026 The lwr4_fri_bridge authors
+# SPDX-License-Identifier: Apache-2.0
+"""The pendant's pure parts: key hold, goal entry, step targets, view text (no ROS, no UI)."""
+
+import math
+
+from lwr4_fri_bridge.kinematics import forward_kinematics
+from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix, matrix_from_kuka
+from lwr4_fri_bridge.robot_types import LWR4_LIMITS
+from lwr4_fri_bridge.ros.pendant import goals, keys, view
+from lwr4_fri_bridge.ros.pendant.jog_hold import (FIRST_HOLD_MARGIN_S, FIRST_HOLD_S, JogHold,
+                                                  Press, REPEAT_HOLD_S)
+import numpy as np
+import pytest
+
+J = ('joint', 0, 1, False)
+K = ('joint', 0, -1, False)
+
+
+def test_a_first_press_is_held_until_a_repeat_is_due_then_briefly_after_each():
+    """First event: held FIRST_HOLD_S; after a repeat only REPEAT_HOLD_S."""
+    hold = JogHold(learn=False)
+    assert hold.press(J, 10.0) is Press.NEW
+    assert hold.current(10.0 + FIRST_HOLD_S - 0.01) == J
+    assert hold.press(J, 10.4) is Press.REPEAT
+    assert hold.current(10.4 + REPEAT_HOLD_S - 0.001) == J
+    assert hold.current(10.4 + REPEAT_HOLD_S + 0.001) is None
+    assert hold.press(J, 11.0) is Press.NEW  # after the hold ran out: a new press
+
+
+def test_the_first_hold_is_learnt_from_the_terminals_repeat_delay():
+    """After one held key, a tap is held for the measured delay plus a margin."""
+    hold = JogHold()
+    hold.press(J, 0.0)
+    hold.press(J, 0.25)                       # the terminal repeats after 250 ms
+    assert hold.first_hold_s == pytest.approx(0.25 + FIRST_HOLD_MARGIN_S)
+    hold.press(J, 0.28)
+    assert hold.first_hold_s == pytest.approx(0.25 + FIRST_HOLD_MARGIN_S)  # learnt once
+
+
+def test_another_key_or_a_release_ends_the_hold():
+    """A different key is a new press; release() ends the hold at once."""
+    hold = JogHold()
+    hold.press(J, 0.0)
+    assert hold.press(K, 0.1) is Press.NEW and hold.current(0.1) == K
+    assert hold.release() == K and hold.current(0.1) is None and hold.release() is None
+
+
+def test_joint_goal_entry_reads_degrees_and_a_speed():
+    """Seven numbers in degrees, commas allowed, an optional speed %."""
+    q, speed = goals.parse_joint_goal('10, 20 0 -45 5 30 15 50%')
+    assert [math.degrees(v) for v in q] == pytest.approx([10, 20, 0, -45, 5, 30, 15])
+    assert speed == 50.0
+    assert goals.parse_joint_goal('0 0 0 0 0 0 0')[1] is None
+    for bad, why in (('1 2 3', 'needs 7 numbers'), ('1 2 3 4 5 6 x', 'could not convert'),
+                     ('0 0 0 0 0 0 0 0%', 'outside 1..100'), ('0 0 0 0 0 0 nan', 'finite')):
+        with pytest.raises(goals.GoalEntryError, match=why):
+            goals.parse_joint_goal(bad)
+
+
+def test_cartesian_goal_entry_words_set_its_options():
+    """Frame, PTP/LIN and speed words override the defaults; six numbers are needed."""
+    default = goals.CartesianGoal((0.0,) * 6, 'world', False, None)
+    goal = goals.parse_cartesian_goal('550 120 650 50 -10 100 tool LIN 30%', default)
+    assert goal == goals.CartesianGoal((550, 120, 650, 50, -10, 100), 'tool', True, 30.0)
+    assert goals.parse_cartesian_goal('1 2 3 4 5 6', default).frame == 'world'
+    with pytest.raises(goals.GoalEntryError, match='needs 6 numbers'):
+        goals.parse_cartesian_goal('1 2 3 4 5 base', default)
+
+
+def test_entry_text_reads_back_as_the_same_goal():
+    """The entry is filled with the current values in a form it reads back."""
+    q = (0.1, -0.2, 0.0, 1.0, 0.5, -0.7, 2.0)
+    back, _ = goals.parse_joint_goal(goals.joint_entry_text(q))
+    assert back == pytest.approx(q, abs=math.radians(0.006))
+    pose = (550.123, 120.0, 650.0, 50.0, -10.0, 100.0)
+    default = goals.CartesianGoal((0.0,) * 6)
+    assert goals.parse_cartesian_goal(goals.pose_entry_text(pose), default).values == \
+        pytest.approx(pose, abs=0.006)
+
+
+@pytest.mark.parametrize('axis', range(6))
+@pytest.mark.parametrize('tool_frame', [False, True])
+def test_a_cartesian_step_moves_or_turns_by_the_step_about_the_keyed_axis(axis, tool_frame):
+    """A step of 2 (mm or deg) along or about one axis of the base or the tool."""
+    tcp = forward_kinematics((0.3, 0.5, 0.0, -1.0, 0.2, 0.8, 0.1))
+    target = matrix_from_kuka(goals.cartesian_step_target(tcp, axis, 2.0, tool_frame))
+    frame = tcp[:3, :3] if tool_frame else np.eye(3)
+    if axis < 3:
+        assert target[:3, 3] - tcp[:3, 3] == pytest.approx(frame[:, axis] * 0.002, abs=1e-9)
+        assert target[:3, :3] == pytest.approx(tcp[:3, :3], abs=1e-9)
+    else:
+        assert target[:3, 3] == pytest.approx(tcp[:3, 3], abs=1e-9)
+        rel = tcp[:3, :3].T @ target[:3, :3] if tool_frame else target[:3, :3] @ tcp[:3, :3].T
+        about = {3: 2, 4: 1, 5: 0}[axis]
+        assert rel[about, about] == pytest.approx(1.0)
+        assert math.degrees(math.acos((np.trace(rel) - 1) / 2)) == pytest.approx(2.0)
+        assert goals.kuka_distance(kuka_from_matrix(tcp), kuka_from_matrix(target))[1] == \
+            pytest.approx(2.0)
+
+
+def test_joint_lines_show_degrees_bars_and_near_limit_marks():
+    """One line per joint; the bar's mark moves with the value; near a limit: !."""
+    q = [0.0, math.radians(119.0), 0.0, 0.0, 0.0, 0.0, math.radians(-169.5)]
+    lines = view.joint_lines(q, LWR4_LIMITS.lower, LWR4_LIMITS.upper, 21)
+    assert len(lines) == 7 and lines[0].startswith('A1    +0.00 ')
+    assert '----------|----------' in lines[0]
+    assert '+119.00!' in lines[1] and lines[1].count('|') == 1
+    assert '-169.50!' in lines[6] and '|----' in lines[6]
+    assert all('---' in line for line in view.joint_lines(None, LWR4_LIMITS.lower,
+                                                          LWR4_LIMITS.upper))
+
+
+def test_status_lines_say_how_the_last_goal_ended():
+    """A refusal is bad and carries its reason; no goal yet says so."""
+    status = {'state': 'COMMAND', 'motion': 'JOINT', 'active_goal': 'joint_command',
+              'last_goal': 'move_to_pose', 'last_outcome': 'REFUSED',
+              'last_reason': 'unreachable: 4.2 m away', 'last_goal_stamp_ns': '5'}
+    assert view.outcome_line(status) == (
+        'last goal: move_to_pose REFUSED: unreachable: 4.2 m away', True)
+    assert view.motion_line(status) == 'COMMAND JOINT (joint_command)'
+    assert view.outcome_line({}) == ('last goal: none', False)
+    live = view.Live(link={'FRI state': 'CMD', 'quality': 'PERFECT', 'KRC answer rate': '0.9990',
+                           'KRC miss counter': '3', 'loop state': 'COMMAND'},
+                     override=0.25, tool='tool1')
+    assert view.link_line(live) == ('FRI CMD q PERFECT  answers 99.9 %  missed 3  '
+                                    'loop COMMAND')
+    assert view.settings_line(live) == 'override 25 %  tool tool1'
+
+
+def test_the_key_map_has_the_thesis_keys_and_no_key_twice():
+    """1/2 A1 ... q/w A6 in FRI order; command keys do not collide with jog keys."""
+    order = sorted(keys.JOINT_KEYS, key=lambda k: (keys.JOINT_KEYS[k][0], keys.JOINT_KEYS[k][1]))
+    assert order == ['1', '2', '3', '4', 'e', 'r', '5', '6', '7', '8', '9', '0', 'q', 'w']
+    command_keys = [c.key for c in keys.COMMANDS]
+    assert len(set(command_keys)) == len(command_keys)
+    assert not set(command_keys) & (set(keys.JOINT_KEYS) | set(keys.CARTESIAN_KEYS))
+    assert keys.command_for('left_square_bracket') == 'step_down'
+    assert keys.command_for('space') == keys.command_for('escape') == 'stop'

@@ -16,8 +16,8 @@ import math
 from lwr4_fri_bridge.ros.pendant.app import PendantApp
 from lwr4_fri_bridge.ros.pendant.cli import stop_if_ours
 from lwr4_fri_bridge.ros.pendant.goals import kuka_distance
-from pendant_helpers import (at_rest, degrees, goal_done, hold_key, PendantSide, press,
-                             wait_for)
+from pendant_helpers import (at_rest, degrees, goal_done, hold_key, LINK_FAILURES,
+                             PendantSide, press, wait_for)
 import pytest
 from test_node import Bridge
 from textual.widgets import Input, Static
@@ -240,3 +240,47 @@ def test_space_stops_a_goal_and_leaving_stops_what_the_pendant_started(bridge):
         assert abs(end[6] - start[6]) > math.radians(1.0)  # stopped short of the goal
         await asyncio.to_thread(bridge.pendant.set_parameter, 'speed_override', 1.0)
     asyncio.run(after())
+
+
+def test_waypoints_recorded_replayed_ptp_and_lin_saved_and_loaded(bridge, tmp_path):
+    """Record three poses, replay them PTP and LIN (each reached in order), save, load."""
+    async def body(app):
+        poses = ([5, 30, 0, -60, 0, 60, 0], [-10, 40, 0, -50, 10, 50, 20],
+                 [15, 25, 0, -70, -10, 70, -20])
+        for i, target in enumerate(poses):
+            before = await _enter_goal(app, 'j', ' '.join(map(str, target)))
+            assert (await goal_done(bridge.pendant, before))['last_outcome'] == 'SUCCEEDED'
+            await at_rest(bridge.pendant)
+            await press(app, 'a')
+            assert await wait_for(lambda n=i: len(app.waypoints.points) == n + 1)
+        await press(app, 'up', 'i')
+        app.query_one('#goal', Input).value = 'middle'
+        await press(app, 'enter')
+        assert [p.name for p in app.waypoints.points.points] == ['P1', 'middle', 'P3']
+        for mode_keys, kind in (((), 'PTP'), (('m',), 'LIN')):
+            before = bridge.pendant.last_stamp
+            await press(app, *mode_keys)
+            for _ in range(3):  # again if the link failed it, as a user would
+                app.notice('')
+                await press(app, 'v')
+                assert await wait_for(lambda: ' done: ' in _text(app, 'notice')
+                                      or 'stopped' in _text(app, 'notice'), 120.0)
+                if not any(why in _text(app, 'notice') for why in LINK_FAILURES):
+                    break
+            assert f'replay {kind} done: 3 waypoints reached' in _text(app, 'notice')
+            assert bridge.pendant.last_stamp != before
+            reached = degrees(await at_rest(bridge.pendant))
+            assert reached == pytest.approx(poses[2], abs=1e-3), (kind, reached)
+        path = tmp_path / 'points.yaml'
+        await press(app, 's')
+        app.query_one('#goal', Input).value = str(path)
+        await press(app, 'enter')
+        assert await wait_for(lambda: path.exists())
+        await press(app, 'x', 'x')
+        assert [p.name for p in app.waypoints.points.points] == ['P1']
+        await press(app, 'o')
+        assert app.query_one('#goal', Input).value == str(path)
+        await press(app, 'enter')
+        assert [p.name for p in app.waypoints.points.points] == ['P1', 'middle', 'P3']
+        assert await wait_for(lambda: 'middle' in _text(app, 'waypoints'))
+    _run(bridge, body)

@@ -4,12 +4,14 @@
 
 import math
 
+from lwr4_fri_bridge.errors import ConfigError
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix, matrix_from_kuka
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 from lwr4_fri_bridge.ros.pendant import goals, keys, view
 from lwr4_fri_bridge.ros.pendant.jog_hold import (FIRST_HOLD_MARGIN_S, FIRST_HOLD_S, JogHold,
                                                   Press, REPEAT_HOLD_S)
+from lwr4_fri_bridge.ros.pendant.waypoints import Waypoints
 import numpy as np
 import pytest
 
@@ -137,3 +139,41 @@ def test_the_key_map_has_the_thesis_keys_and_no_key_twice():
     assert not set(command_keys) & (set(keys.JOINT_KEYS) | set(keys.CARTESIAN_KEYS))
     assert keys.command_for('left_square_bracket') == 'step_down'
     assert keys.command_for('space') == keys.command_for('escape') == 'stop'
+
+
+def test_waypoints_record_rename_delete_and_round_trip_through_yaml(tmp_path):
+    """Names P1, P2 ...; unique names; the YAML file reads back the same list."""
+    points = Waypoints()
+    q = (0.1, 0.2, 0.0, -1.0, 0.3, 0.9, -0.4)
+    assert points.record(q, (550, 120, 650, 50, -10, 100), 'flange').name == 'P1'
+    assert points.record(q, (360, 630, 465, 175, 25, 150), 'tool1').name == 'P2'
+    points.rename(0, 'home')
+    with pytest.raises(ValueError, match='already'):
+        points.rename(1, 'home')
+    with pytest.raises(ValueError, match='one word'):
+        points.rename(1, 'two words')
+    assert points.record(q, (1, 2, 3, 4, 5, 6), 'flange').name == 'P1'
+    assert points.delete(2).name == 'P1'
+    path = tmp_path / 'w.yaml'
+    points.save(path)
+    back = Waypoints.load(path)
+    assert [p.name for p in back.points] == ['home', 'P2']
+    for a, b in zip(points.points, back.points):
+        assert a.joints == pytest.approx(b.joints, abs=1e-7)  # 1e-6 deg in the file
+        assert a.pose == pytest.approx(b.pose) and a.tool == b.tool
+    assert 'joints_deg' in path.read_text()
+
+
+@pytest.mark.parametrize('text, why', [
+    ('waypoints: 3', 'needs a list'),
+    ('waypoints:\n  - {name: a, joints_deg: [1, 2], pose_base: [1, 2, 3, 4, 5, 6]}',
+     'entry 1: joints_deg needs 7'),
+    ('waypoints:\n  - {name: a, pose_base: [1, 2, 3, 4, 5, 6]}', 'entry 1: needs name'),
+    ('waypoints: [', 'waypoints file'),
+])
+def test_a_bad_waypoints_file_says_what_is_wrong(tmp_path, text, why):
+    """A malformed file is refused with the entry and what it lacks."""
+    path = tmp_path / 'bad.yaml'
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=why):
+        Waypoints.load(path)

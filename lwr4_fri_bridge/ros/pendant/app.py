@@ -22,6 +22,7 @@ from lwr4_fri_bridge.ros.pendant import goals, keys, view
 from lwr4_fri_bridge.ros.pendant.client import MAX_ANGULAR_SPEED, PendantClient
 from lwr4_fri_bridge.ros.pendant.jog_hold import JogHold, Press
 from lwr4_fri_bridge.ros.pendant.jogger import Jogger
+from lwr4_fri_bridge.ros.pendant.waypoint_panel import WaypointPanel
 from rich.text import Text
 from textual import events
 from textual.app import App, ComposeResult
@@ -42,6 +43,7 @@ class PendantApp(App):
     :param client: the ROS client of the bridge node (its setup read)
     :param jog_fraction: jog speed as a fraction of the node's limits (times the override)
     :param hold: the key-hold rule of continuous jogs
+    :param waypoint_file: the file ``s`` and ``o`` offer first
     """
 
     AUTO_FOCUS = None  # jog keys reach the pendant, never a hidden goal entry
@@ -57,14 +59,15 @@ class PendantApp(App):
     #panel { height: 2; color: $accent; }
     #message { height: 1; }
     #notice { height: 1; }
-    #goal { display: none; }
+    #goal { display: none; border: none; height: 1; padding: 0 1; }
     #goal.open { display: block; }
     #waypoints { height: 1fr; }
     #keys { height: 1; color: $text-muted; }
     """
 
     def __init__(self, client: PendantClient, jog_fraction: float = 0.1,
-                 hold: JogHold | None = None) -> None:
+                 hold: JogHold | None = None,
+                 waypoint_file: str = 'lwr4_waypoints.yaml') -> None:
         """Set up the jog; the widgets come in :meth:`compose`."""
         super().__init__()
         self.client = client
@@ -74,7 +77,8 @@ class PendantApp(App):
         self.step_index = goals.STEP_SIZES.index(1.0)
         self.tool_frame = False       # Cartesian jog in the tool frame
         self.cartesian_goal = goals.CartesianGoal(values=(0.0,) * 6, frame='base')
-        self.goal_kind = 'joint'
+        self.goal_kind = 'joint'      # what the entry holds: joint, cartesian, or ENTRY_KINDS
+        self.waypoint_file = waypoint_file
         self.jogger = Jogger(self._send_jog, hold)
         self._step_hold = JogHold(first_hold_s=self.jogger.hold.first_hold_s, learn=False)
         self._step_target: tuple[int, list[float]] | None = None  # (stamp, joints)
@@ -92,6 +96,7 @@ class PendantApp(App):
         yield Static(id='message', markup=False)
         yield Static(id='notice', markup=False)
         yield Input(id='goal')
+        yield WaypointPanel(self, id='waypoints')
         yield Static('space/Esc stop  j/c panel  t step  g goal  a waypoint  ctrl+c quit',
                      id='keys', markup=False)
 
@@ -226,6 +231,7 @@ class PendantApp(App):
     def action_stop(self) -> None:
         """Stop everything: end the jog, close the goal entry, ``~/stop``."""
         self.jogger.release()
+        self.waypoints.cancel_replay()
         goal = self.query_one('#goal', Input)
         if goal.has_class('open'):
             goal.remove_class('open')
@@ -306,24 +312,79 @@ class PendantApp(App):
         self.notice_from_thread(f'{name} = {value}')
         return True
 
+    @property
+    def waypoints(self) -> WaypointPanel:
+        """Return the waypoint panel."""
+        return self.query_one('#waypoints', WaypointPanel)
+
+    def action_record_waypoint(self) -> None:
+        """Record the current pose as a waypoint."""
+        self.waypoints.record()
+
+    def action_waypoint_up(self) -> None:
+        """Select the waypoint above."""
+        self.waypoints.move_cursor(-1)
+
+    def action_waypoint_down(self) -> None:
+        """Select the waypoint below."""
+        self.waypoints.move_cursor(1)
+
+    def action_delete_waypoint(self) -> None:
+        """Delete the selected waypoint."""
+        self.waypoints.delete()
+
+    def action_replay(self) -> None:
+        """Replay the waypoints, PTP or LIN (``m``)."""
+        self.jogger.release()
+        self.waypoints.replay(self.cartesian_goal.linear)
+
+    def action_rename_waypoint(self) -> None:
+        """Rename the selected waypoint: the entry holds its name."""
+        name = self.waypoints.selected_name()
+        if name is not None:
+            self.open_entry('rename', name, 'new name of the waypoint, Enter = rename')
+
+    def action_save_waypoints(self) -> None:
+        """Save the waypoints: the entry holds the file."""
+        self.open_entry('save', self.waypoint_file, 'YAML file to save to, Enter = save')
+
+    def action_load_waypoints(self) -> None:
+        """Load waypoints: the entry holds the file."""
+        self.open_entry('load', self.waypoint_file, 'YAML file to load, Enter = load')
+
+    def open_entry(self, kind: str, value: str, placeholder: str) -> None:
+        """Open the entry for ``kind`` (a goal, a name, a file) with ``value`` in it."""
+        self.jogger.release()
+        entry = self.query_one('#goal', Input)
+        self.goal_kind = kind
+        entry.value, entry.placeholder = value, placeholder
+        entry.add_class('open')
+        entry.focus()
+
+    def _entry_done(self, kind: str, text: str) -> bool:
+        """Act on a submitted name or file; return False if ``kind`` is a goal."""
+        if kind == 'rename':
+            self.waypoints.rename(text)
+        elif kind in ('save', 'load'):
+            self.waypoint_file = text.strip()
+            getattr(self.waypoints, kind)(self.waypoint_file)
+        else:
+            return False
+        return True
+
     # -- goal entry --------------------------------------------------------------------------
     def action_goal_entry(self) -> None:
         """Open the goal entry filled with the current joints or pose; Enter is Go."""
-        self.jogger.release()
         live = self.client.live()
-        goal = self.query_one('#goal', Input)
-        self.goal_kind = self.panel
         if self.panel == 'joint':
-            goal.value = goals.joint_entry_text(live.joints) if live.joints else ''
-            goal.placeholder = 'A1 A2 E1 A3 A4 A5 A6 (deg) [speed%], Enter = Go, Esc = stop'
+            self.open_entry('joint', goals.joint_entry_text(live.joints) if live.joints else '',
+                            'A1 A2 E1 A3 A4 A5 A6 (deg) [speed%], Enter = Go, Esc = stop')
         else:
             frame = self.cartesian_goal.frame
             pose = {'world': live.tcp_world, 'base': live.tcp_base}.get(frame, (0.0,) * 6)
-            goal.value = goals.pose_entry_text(pose) if pose else ''
-            goal.placeholder = ('X Y Z (mm) A B C (deg) [world|base|tool] [ptp|lin] [speed%], '
-                                'Enter = Go')
-        goal.add_class('open')
-        goal.focus()
+            self.open_entry('cartesian', goals.pose_entry_text(pose) if pose else '',
+                            'X Y Z (mm) A B C (deg) [world|base|tool] [ptp|lin] [speed%], '
+                            'Enter = Go')
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         """Go: send the goal in the entry."""
@@ -331,7 +392,9 @@ class PendantApp(App):
             return
         text = event.value
         try:
-            if self.goal_kind == 'joint':
+            if self._entry_done(self.goal_kind, text):
+                pass
+            elif self.goal_kind == 'joint':
                 joints, speed = goals.parse_joint_goal(text)
                 self.run_worker(lambda: self._send_joints(joints, speed), thread=True)
             else:

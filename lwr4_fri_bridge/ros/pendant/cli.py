@@ -36,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--repeat-delay', type=float, default=FIRST_HOLD_S,
                         help="the terminal's key repeat delay, s, until it is measured "
                         '(how long a first key press counts as held)')
+    parser.add_argument('--waypoints', default='lwr4_waypoints.yaml',
+                        help='the waypoints file that s (save) and o (load) offer')
     parser.add_argument('--keys', action='store_true', help='print the key map and exit')
     return parser
 
@@ -59,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f'lwr4_pendant: {err}', file=sys.stderr)
             return 5
         app = PendantApp(client, args.jog_speed / 100.0,
-                         JogHold(first_hold_s=args.repeat_delay))
+                         JogHold(first_hold_s=args.repeat_delay), args.waypoints)
         for sig in (signal.SIGTERM, signal.SIGHUP):
             signal.signal(sig, lambda *_: app.exit())
         app.run()

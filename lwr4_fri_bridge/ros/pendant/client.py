@@ -25,6 +25,7 @@ from lwr4_fri_bridge.kinematics.tools import tool_config_from_params, ToolConfig
 from lwr4_fri_bridge.ros.client_messages import (LATCHED, parameter_value, pose_msg,
                                                  python_value)
 from lwr4_fri_bridge.ros.conversions import time_from_ns
+from lwr4_fri_bridge.ros.goal_status import GoalReport
 from lwr4_fri_bridge.ros.move_cli import MoveError, NodeNotFound, Refused, TimedOut
 from lwr4_fri_bridge.ros.pendant.view import Live
 from nav_msgs.srv import GetPlan
@@ -323,6 +324,21 @@ class PendantClient:
             if done is not None:
                 done(text)
         threading.Thread(target=run, name='pendant-stop', daemon=True).start()
+
+    def wait_goal(self, stamp_ns: int, timeout_s: float,
+                  cancelled: Callable[[], bool] = lambda: False) -> GoalReport | None:
+        """
+        Wait until ``~/motion_status`` reports the goal stamped ``stamp_ns`` as ended.
+
+        :return: how it ended; None on timeout or when ``cancelled()`` turned true
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not cancelled():
+            last = GoalReport.from_last_values(self.status())
+            if last is not None and last.stamp_ns == stamp_ns and last.state.done:
+                return last
+            time.sleep(0.02)
+        return None
 
     def moving_for_us(self) -> bool:
         """Return True if the arm runs a goal or a jog this pendant started."""

@@ -62,6 +62,14 @@ COMMANDS = (
     Command('-', 'speed_down', 'speed override -10 % (node parameter speed_override)'),
     Command('+', 'speed_up', 'speed override +10 %'),
     Command('n', 'next_tool', 'next tool (node parameter active_tool)'),
+    Command('a', 'record_waypoint', 'record the current pose as a waypoint'),
+    Command('up', 'waypoint_up', 'select the waypoint above'),
+    Command('down', 'waypoint_down', 'select the waypoint below'),
+    Command('i', 'rename_waypoint', 'rename the selected waypoint (in the entry)'),
+    Command('x', 'delete_waypoint', 'delete the selected waypoint'),
+    Command('v', 'replay', 'replay all waypoints in order, PTP or LIN as m chose'),
+    Command('s', 'save_waypoints', 'save the waypoints to a YAML file (path in the entry)'),
+    Command('o', 'load_waypoints', 'load waypoints from a YAML file (path in the entry)'),
     Command('ctrl+c', 'quit', 'stop what the pendant started and quit (also ctrl+q)'),
 )
 #: Textual's names of keys whose character is punctuation, for the command keys above.

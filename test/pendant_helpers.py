@@ -6,7 +6,12 @@ from __future__ import annotations
 
 import asyncio
 import math
+import os
+import shlex
+import subprocess
+import sys
 import time
+from typing import Sequence
 
 from lwr4_fri_bridge.ros.pendant.client import PendantClient
 import rclpy
@@ -97,7 +102,7 @@ def degrees(joints) -> list[float]:
 
 
 async def goal_done(client: PendantClient, after_stamp: int, timeout_s: float = 60.0,
-                    attempts: int = 3) -> dict:
+                    attempts: int = 5) -> dict:
     """
     Await the end of the pendant's goal sent after ``after_stamp``; again on a fallback.
 
@@ -122,3 +127,36 @@ async def goal_done(client: PendantClient, after_stamp: int, timeout_s: float = 
             return status
         await asyncio.to_thread(client.resend_last_goal)
     return client.status()
+
+
+class TmuxPendant:
+    """``lwr4_pendant`` in a real terminal: a private tmux server, screen read back as text."""
+
+    def __init__(self, args: Sequence[str] = (), size: tuple[int, int] = (80, 24)) -> None:
+        """Start the pendant in a detached tmux session of ``size`` (columns, rows)."""
+        self.server = f'lwr4_pendant_test_{os.getpid()}'
+        env = ' '.join(f'{k}={shlex.quote(os.environ[k])}' for k in
+                       ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'PYTHONPATH')
+                       if k in os.environ)
+        command = (f'env {env} {shlex.quote(sys.executable)} -m lwr4_fri_bridge.ros.pendant.cli '
+                   + ' '.join(shlex.quote(a) for a in args)
+                   + '; echo "pendant exited $?"; sleep 30')
+        self._tmux('new-session', '-d', '-s', 'pendant', '-x', str(size[0]), '-y', str(size[1]),
+                   command)
+
+    def _tmux(self, *args: str) -> str:
+        return subprocess.run(['tmux', '-L', self.server, *args], check=True,
+                              capture_output=True, text=True, timeout=10).stdout
+
+    def screen(self) -> str:
+        """Return the screen as text."""
+        return self._tmux('capture-pane', '-p', '-t', 'pendant')
+
+    def keys(self, *keys: str) -> None:
+        """Type each of ``keys`` (tmux's names: ``Space``, ``Escape``, ``C-c``, ``Enter``)."""
+        self._tmux('send-keys', '-t', 'pendant', *keys)
+
+    def close(self) -> None:
+        """End the tmux server and everything in it."""
+        subprocess.run(['tmux', '-L', self.server, 'kill-server'], capture_output=True,
+                       timeout=10)

@@ -17,12 +17,14 @@ from lwr4_fri_bridge.ros.pendant.app import PendantApp
 from lwr4_fri_bridge.ros.pendant.cli import stop_if_ours
 from lwr4_fri_bridge.ros.pendant.goals import kuka_distance
 from pendant_helpers import (at_rest, degrees, goal_done, hold_key, LINK_FAILURES,
-                             PendantSide, press, wait_for)
+                             PendantSide, press, TmuxPendant, wait_for)
 import pytest
 from test_node import Bridge
 from textual.widgets import Input, Static
 
 SIZE = (80, 24)
+#: How often a replay goes again when the link failed it (a fallback, a link timeout).
+ATTEMPTS = 5
 NAMES = ('A1', 'A2', 'E1', 'A3', 'A4', 'A5', 'A6')
 
 
@@ -77,7 +79,7 @@ def test_live_view_shows_joints_pose_link_and_motion(bridge):
         assert 'override 100 %' in top and 'tool flange' in top, top
         live = bridge.pendant.live()
         pose = _text(app, 'pose')
-        assert f'X{live.tcp_base[0]:+9.1f}' in pose and f'Z{live.tcp_world[2]:+9.1f}' in pose
+        assert f'X{live.tcp_base[0]:+8.1f}' in pose and f'Z{live.tcp_world[2]:+8.1f}' in pose
         assert 'last goal: none' in _text(app, 'message')
     _run(bridge, body)
 
@@ -260,7 +262,7 @@ def test_waypoints_recorded_replayed_ptp_and_lin_saved_and_loaded(bridge, tmp_pa
         for mode_keys, kind in (((), 'PTP'), (('m',), 'LIN')):
             before = bridge.pendant.last_stamp
             await press(app, *mode_keys)
-            for _ in range(3):  # again if the link failed it, as a user would
+            for _ in range(ATTEMPTS):  # again if the link failed it, as a user would
                 app.notice('')
                 await press(app, 'v')
                 assert await wait_for(lambda: ' done: ' in _text(app, 'notice')
@@ -284,3 +286,44 @@ def test_waypoints_recorded_replayed_ptp_and_lin_saved_and_loaded(bridge, tmp_pa
         assert [p.name for p in app.waypoints.points.points] == ['P1', 'middle', 'P3']
         assert await wait_for(lambda: 'middle' in _text(app, 'waypoints'))
     _run(bridge, body)
+
+
+def test_in_a_real_terminal_keys_move_the_arm_and_ctrl_c_stops_it(bridge):
+    """The pendant in tmux at 80x24: the screen reads back, held keys jog, ctrl+c stops."""
+    async def body():
+        term = TmuxPendant()
+        try:
+            assert await wait_for(lambda: 'answers' in term.screen() and 'A6' in term.screen(),
+                                  60.0), term.screen()
+            screen = term.screen()
+            assert 'base' in screen and 'world' in screen and 'JOINT jog' in screen, screen
+            assert 'top' in screen and 'side' in screen, screen
+            start = await at_rest(bridge.pendant)
+            for _ in range(40):                      # a held key: repeats every 30 ms
+                term.keys('w')
+                await asyncio.sleep(0.03)
+            end = await at_rest(bridge.pendant)
+            assert math.degrees(end[6] - start[6]) > 0.5, degrees(end)   # w: A6 plus
+            assert all(abs(a - b) < 1e-6 for a, b in list(zip(start, end))[:6])
+            await asyncio.sleep(0.3)
+            assert f'A6 {math.degrees(end[6]):+8.2f}' in term.screen(), term.screen()
+            far = degrees(end)[:6] + [degrees(end)[6] + 120.0]
+            term.keys('g')
+            await asyncio.sleep(1.0)                 # a user looks at the entry first
+            term.keys('C-u')                         # clears it (textual's Input)
+            await asyncio.sleep(0.5)
+            term.keys(' '.join(f'{d:.2f}' for d in far) + ' 10%')
+            assert await wait_for(lambda: '10%' in term.screen()), term.screen()
+            term.keys('Enter')
+            assert await wait_for(lambda: bridge.pendant.joints()[6] - end[6]
+                                  > math.radians(1.0), 30.0), term.screen()
+            term.keys('C-c')
+            assert await wait_for(lambda: 'pendant exited 0' in term.screen(), 30.0), \
+                term.screen()
+            stopped = await at_rest(bridge.pendant)
+            assert math.degrees(stopped[6] - end[6]) < 110.0   # stopped short of the goal
+            assert 'stop' in term.screen()
+        finally:
+            term.close()
+        await asyncio.to_thread(bridge.pendant.set_parameter, 'speed_override', 1.0)
+    asyncio.run(body())

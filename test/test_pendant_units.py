@@ -8,7 +8,7 @@ from lwr4_fri_bridge.errors import ConfigError
 from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix, matrix_from_kuka
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
-from lwr4_fri_bridge.ros.pendant import goals, keys, view
+from lwr4_fri_bridge.ros.pendant import arm_view, goals, keys, view
 from lwr4_fri_bridge.ros.pendant.jog_hold import (FIRST_HOLD_MARGIN_S, FIRST_HOLD_S, JogHold,
                                                   Press, REPEAT_HOLD_S)
 from lwr4_fri_bridge.ros.pendant.waypoints import Waypoints
@@ -105,6 +105,8 @@ def test_joint_lines_show_degrees_bars_and_near_limit_marks():
     """One line per joint; the bar's mark moves with the value; near a limit: !."""
     q = [0.0, math.radians(119.0), 0.0, 0.0, 0.0, 0.0, math.radians(-169.5)]
     lines = view.joint_lines(q, LWR4_LIMITS.lower, LWR4_LIMITS.upper, 21)
+    assert view.pose_lines('base', (1, 2, 3, 4, 5, 6))[0] == \
+        'base  X    +1.0 Y    +2.0 Z    +3.0 mm'
     assert len(lines) == 7 and lines[0].startswith('A1    +0.00 ')
     assert '----------|----------' in lines[0]
     assert '+119.00!' in lines[1] and lines[1].count('|') == 1
@@ -122,10 +124,10 @@ def test_status_lines_say_how_the_last_goal_ended():
         'last goal: move_to_pose REFUSED: unreachable: 4.2 m away', True)
     assert view.motion_line(status) == 'COMMAND JOINT (joint_command)'
     assert view.outcome_line({}) == ('last goal: none', False)
-    live = view.Live(link={'FRI state': 'CMD', 'quality': 'PERFECT', 'KRC answer rate': '0.9990',
+    live = view.Live(link={'FRI state': 'CMD', 'quality': '3', 'KRC answer rate': '0.9990',
                            'KRC miss counter': '3', 'loop state': 'COMMAND'},
                      override=0.25, tool='tool1')
-    assert view.link_line(live) == ('FRI CMD q PERFECT  answers 99.9 %  missed 3  '
+    assert view.link_line(live) == ('FRI CMD PERFECT  answers 99.9 %  missed 3  '
                                     'loop COMMAND')
     assert view.settings_line(live) == 'override 25 %  tool tool1'
 
@@ -177,3 +179,24 @@ def test_a_bad_waypoints_file_says_what_is_wrong(tmp_path, text, why):
     path.write_text(text)
     with pytest.raises(ConfigError, match=why):
         Waypoints.load(path)
+
+
+def test_the_arm_views_show_the_chain_from_its_frames():
+    """Upright: one column in the side view; A2 at 90 deg: a row; elbow up vs down differ."""
+    upright = arm_view.side_view((0.0,) * 7, 21, 12)
+    columns = {line.index(ch) for line in upright for ch in 'SEWT' if ch in line}
+    assert len(columns) == 1 and ''.join(upright).count('T') == 1
+    flat = arm_view.side_view((0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0), 61, 12)
+    row = next(line for line in flat if 'T' in line)
+    assert 'S' in row and 'E' in row and 'W' in row     # the arm lies at shoulder height
+    top = arm_view.top_view((math.pi / 2, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0), 21, 11)
+    column = {line.index('T') for line in top if 'T' in line}
+    assert column == {10}                             # along y: straight above/below the base
+    up = (0.0, 0.6, 0.0, -1.2, 0.0, 0.0, 0.0)
+    down = (0.0, -0.6, 0.0, 1.2, 0.0, 0.0, 0.0)
+    elbow_row = [next(i for i, line in enumerate(arm_view.side_view(q, 31, 15)) if 'E' in line)
+                 for q in (up, down)]
+    assert elbow_row[0] == elbow_row[1]               # mirrored, the elbow as high
+    assert arm_view.side_view(up, 31, 15) != arm_view.side_view(down, 31, 15)
+    text = arm_view.arm_views(up, 40, 8)
+    assert text.splitlines()[0].startswith('top') and len(text.splitlines()) == 8

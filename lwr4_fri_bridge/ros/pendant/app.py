@@ -19,6 +19,7 @@ from typing import Hashable
 from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI, LWR4_LIMITS
 from lwr4_fri_bridge.ros.move_cli import MoveError
 from lwr4_fri_bridge.ros.pendant import goals, keys, view
+from lwr4_fri_bridge.ros.pendant.arm_view import arm_views
 from lwr4_fri_bridge.ros.pendant.client import MAX_ANGULAR_SPEED, PendantClient
 from lwr4_fri_bridge.ros.pendant.jog_hold import JogHold, Press
 from lwr4_fri_bridge.ros.pendant.jogger import Jogger
@@ -52,8 +53,8 @@ class PendantApp(App):
     CSS = """
     Screen { layout: vertical; }
     #top { height: 2; }
-    #middle { height: 9; }
-    #joints { width: 46; }
+    #middle { height: 2fr; min-height: 9; }
+    #joints { width: 41; }
     #right { width: 1fr; }
     #arm { height: 1fr; }
     #panel { height: 2; color: $accent; }
@@ -61,7 +62,7 @@ class PendantApp(App):
     #notice { height: 1; }
     #goal { display: none; border: none; height: 1; padding: 0 1; }
     #goal.open { display: block; }
-    #waypoints { height: 1fr; }
+    #waypoints { height: 1fr; min-height: 3; }
     #keys { height: 1; color: $text-muted; }
     """
 
@@ -120,9 +121,12 @@ class PendantApp(App):
         self.query_one('#top', Static).update(top)
         self.query_one('#joints', Static).update('\n'.join(
             ['joints (deg)          limits'] + view.joint_lines(live.joints, LWR4_LIMITS.lower,
-                                                                LWR4_LIMITS.upper, 18)))
+                                                                LWR4_LIMITS.upper, 14)))
         self.query_one('#pose', Static).update('\n'.join(
             view.pose_lines('base', live.tcp_base) + view.pose_lines('world', live.tcp_world)))
+        arm = self.query_one('#arm', Static)
+        if live.joints is not None and arm.size.height >= 3 and arm.size.width >= 20:
+            arm.update(arm_views(live.joints, arm.size.width, arm.size.height))
         self.query_one('#panel', Static).update(self.panel_text())
         text, bad = view.outcome_line(live.status)
         self.query_one('#message', Static).update(
@@ -153,12 +157,20 @@ class PendantApp(App):
 
     # -- keys --------------------------------------------------------------------------------
     def on_key(self, event: events.Key) -> None:
-        """Jog keys and command keys; in the goal entry only Esc (and Enter) act."""
-        goal_open = isinstance(self.focused, Input)
-        if event.key in ('escape', 'space', 'ctrl+c', 'ctrl+q') or not goal_open:
-            if self.key_event(event.key, event.character):
+        """Jog keys and command keys; in the entry only Esc (stop) and Enter act."""
+        entry = self.query_one('#goal', Input)
+        if entry.has_class('open') and event.key not in ('escape', 'ctrl+c', 'ctrl+q'):
+            if not entry.has_focus:  # typed before the focus moved: the entry's all the same
+                if event.key == 'enter':
+                    self.on_input_submitted(Input.Submitted(entry, entry.value))
+                elif event.character and event.character.isprintable():
+                    entry.insert_text_at_cursor(event.character)
                 event.stop()
                 event.prevent_default()
+            return
+        if self.key_event(event.key, event.character):
+            event.stop()
+            event.prevent_default()
 
     def key_event(self, key: str, character: str | None) -> bool:
         """Act on one key event; return True if it was the pendant's."""

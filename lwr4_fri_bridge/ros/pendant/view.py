@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import math
 from typing import Mapping, Sequence
 
-from lwr4_fri_bridge.robot_types import JOINT_NAMES_FRI
+from lwr4_fri_bridge.robot_types import enum_name, FriQuality, JOINT_NAMES_FRI
 from lwr4_fri_bridge.ros.goal_status import GoalReport, GoalState
 
 #: A joint this close to a limit (fraction of its range) is marked ``!``.
@@ -78,11 +78,11 @@ def joint_lines(joints: Sequence[float] | None, lower: Sequence[float],
 def pose_lines(label: str, pose: Sequence[float] | None) -> list[str]:
     """Return two lines: ``label X Y Z`` (mm) and ``A B C`` (deg)."""
     if pose is None:
-        return [f'{label:<6}X    ---    Y    ---    Z    --- mm',
-                f'{"":<6}A    ---    B    ---    C    --- deg']
+        return [f'{label:<6}X     --- Y     --- Z     --- mm',
+                f'{"":<6}A     --- B     --- C     --- deg']
     x, y, z, a, b, c = pose
-    return [f'{label:<6}X{x:+9.1f}  Y{y:+9.1f}  Z{z:+9.1f} mm',
-            f'{"":<6}A{a:+9.2f}  B{b:+9.2f}  C{c:+9.2f} deg']
+    return [f'{label:<6}X{x:+8.1f} Y{y:+8.1f} Z{z:+8.1f} mm',
+            f'{"":<6}A{a:+8.2f} B{b:+8.2f} C{c:+8.2f} deg']
 
 
 def link_line(live: Live) -> str:
@@ -94,7 +94,10 @@ def link_line(live: Live) -> str:
         rate = f'{100.0 * float(link.get("KRC answer rate", "nan")):.1f} %'
     except ValueError:
         rate = '?'
-    return (f'FRI {link.get("FRI state", "?")} q {link.get("quality", "?")}  '
+    quality = link.get('quality', '?')
+    if quality.isdigit():
+        quality = enum_name(FriQuality, int(quality))
+    return (f'FRI {link.get("FRI state", "?")} {quality}  '
             f'answers {rate}  missed {link.get("KRC miss counter", "?")}  '
             f'loop {link.get("loop state", "?")}')
 

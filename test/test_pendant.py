@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import asyncio
 import math
+import subprocess
+import sys
 
 from lwr4_fri_bridge.ros.pendant.app import PendantApp
 from lwr4_fri_bridge.ros.pendant.cli import stop_if_ours
@@ -327,3 +329,27 @@ def test_in_a_real_terminal_keys_move_the_arm_and_ctrl_c_stops_it(bridge):
             term.close()
         await asyncio.to_thread(bridge.pendant.set_parameter, 'speed_override', 1.0)
     asyncio.run(body())
+
+
+def test_the_pendant_drives_a_node_in_another_namespace():
+    """With --ns /left the pendant shows and jogs that arm; no node there: exit 5, why."""
+    left = Bridge(namespace='/left')
+    side = PendantSide('/left')
+    try:
+        async def body():
+            app = PendantApp(side.client)
+            async with app.run_test(size=SIZE):
+                assert await wait_for(lambda: side.client.joints() is not None)
+                start = await at_rest(side.client)
+                await hold_key(app, '8', 1.0)                  # A4 plus
+                end = await at_rest(side.client)
+                assert math.degrees(end[4] - start[4]) > 1.0, degrees(end)
+                assert await wait_for(lambda: 'answers' in _text(app, 'top'))
+        asyncio.run(body())
+    finally:
+        side.close()
+        left.close()
+    result = subprocess.run([sys.executable, '-m', 'lwr4_fri_bridge.ros.pendant.cli', '--ns',
+                             '/nobody'], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 5, result
+    assert "the bridge node '/nobody/lwr4_fri_bridge' does not offer" in result.stderr

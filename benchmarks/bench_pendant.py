@@ -17,7 +17,9 @@ in all) and reads every cycle from the node's state ring (no DDS in the measurem
   differs from the one before (the arm then stands).
 
 The first trial of each cycle time is a warm-up (the first jog waits for command mode) and
-is not counted. Directions alternate so the arm stays in range.
+is not counted, nor is a trial during which the KRC was not in command mode throughout
+(a fallback on a loaded machine, and the wait for command mode after it: printed with the
+reason). Directions alternate so the arm stays in range.
 
     PYTHONPATH=$PWD python benchmarks/bench_pendant.py --trials 15
 """
@@ -42,15 +44,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
 from bench_common import start_simulator  # noqa: E402
 from lwr4_fri_bridge.loop.ring import RingReader  # noqa: E402
 from lwr4_fri_bridge.loop.ring_record import OFFSETS  # noqa: E402
+from lwr4_fri_bridge.robot_types import FriState  # noqa: E402
 from pendant_helpers import hold_key  # noqa: E402
 
 
 class CommandTap:
-    """Every cycle's receipt stamp (ns) and commanded A1 (rad) from the state ring."""
+    """Every cycle's receipt stamp (ns), commanded A1 (rad) and FRI state from the ring."""
 
     def __init__(self, ring: str) -> None:
         """Attach and read every 50 ms in a thread."""
-        self.rows: list[tuple[int, float]] = []
+        self.rows: list[tuple[int, float, int]] = []
         self._reader = RingReader(ring)
         self._stamp = struct.Struct('<q').unpack_from
         self._q = struct.Struct('<d').unpack_from
@@ -63,10 +66,11 @@ class CommandTap:
         while not self._stop.wait(0.05):
             self.take()
 
-    def take(self) -> list[tuple[int, float]]:
+    def take(self) -> list[tuple[int, float, int]]:
         """Read what is new; return every row so far."""
         with self._lock:
-            self.rows += [(self._stamp(r, OFFSETS['stamp_ns'])[0], self._q(r, OFFSETS['q_cmd'])[0])
+            self.rows += [(self._stamp(r, OFFSETS['stamp_ns'])[0], self._q(r, OFFSETS['q_cmd'])[0],
+                           self._stamp(r, OFFSETS['fri_state'])[0])
                           for r in self._reader.read()]
             return list(self.rows)
 
@@ -83,22 +87,26 @@ def _free_port() -> int:
         return probe.getsockname()[1]
 
 
-def _delays(rows: list[tuple[int, float]], press_ns: int, last_ns: int) -> tuple | None:
-    """Return (first move, braking, standstill) delays in ms for one trial, None if none."""
-    before = [q for stamp, q in rows if stamp < press_ns]
-    after = [(stamp, q) for stamp, q in rows if stamp >= press_ns]
+def _delays(rows: list[tuple[int, float, int]], press_ns: int,
+            last_ns: int) -> tuple | str:
+    """Return (first move, braking, standstill) delays in ms for one trial, or why not."""
+    before = [q for stamp, q, _ in rows if stamp < press_ns]
+    after = [(stamp, q) for stamp, q, _ in rows if stamp >= press_ns]
     if not before or len(after) < 3:
-        return None
+        return 'no cycles recorded'
+    if any(fri != FriState.CMD for stamp, _, fri in rows if stamp >= press_ns - 100_000_000):
+        return 'not in command mode throughout (a fallback, or command mode asked first)'
+
     rest = before[-1]
     moving = [stamp for stamp, q in after if abs(q - rest) > 1e-9]
     if not moving:
-        return None
+        return 'no motion seen'
     steps = [(after[i][0], abs(after[i][1] - after[i - 1][1])) for i in range(1, len(after))]
     peak = max(step for _, step in steps)
     braking = next((s for s, step in steps if s > last_ns and step < 0.99 * peak), None)
     still = max(s for s, step in steps if step > 1e-12)
     if braking is None:
-        return None
+        return 'no braking seen'
     return ((moving[0] - press_ns) / 1e6, (braking - last_ns) / 1e6, (still - last_ns) / 1e6)
 
 
@@ -117,8 +125,8 @@ async def _trials(client, tap: CommandTap, args: argparse.Namespace) -> list[tup
             delays = _delays(tap.take(), press_ns, last_ns)
             if trial == 0:
                 continue
-            if delays is None:
-                print(f'  trial {trial}: no motion seen (a fallback?)', flush=True)
+            if isinstance(delays, str):
+                print(f'  trial {trial}: not counted: {delays}', flush=True)
                 continue
             results.append(delays)
             print(f'  trial {trial}: first move {delays[0]:6.1f} ms, braking '

@@ -154,7 +154,7 @@ class TmuxPendant:
 
     def keys(self, *keys: str) -> None:
         """Type each of ``keys`` (tmux's names: ``Space``, ``Escape``, ``C-c``, ``Enter``)."""
-        self._tmux('send-keys', '-t', 'pendant', *keys)
+        self._tmux('send-keys', '-t', 'pendant', '--', *keys)
 
     def close(self) -> None:
         """End the tmux server and everything in it."""

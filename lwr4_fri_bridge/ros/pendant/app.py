@@ -58,7 +58,7 @@ class PendantApp(App):
     #right { width: 1fr; }
     #arm { height: 1fr; }
     #panel { height: 2; color: $accent; }
-    #message { height: 1; }
+    #message { height: auto; max-height: 3; }
     #notice { height: 1; }
     #goal { display: none; border: none; height: 1; padding: 0 1; }
     #goal.open { display: block; }

@@ -9,10 +9,10 @@ arm configuration) or LIN (a straight line to the pose). The YAML file holds deg
 millimetres, for people to read and edit::
 
     waypoints:
-      - name: P1
-        joints_deg: [0.0, 30.0, 0.0, -60.0, 0.0, 60.0, 0.0]
-        pose_base: [557.5, 0.0, 723.7, 180.0, 0.0, 180.0]   # mm, deg
-        tool: flange
+    - name: P2
+      joints_deg: [-25.0, 39.999999, 0.0, -54.999999, -5.0, 70.0, -10.0]
+      pose_base: [-600.759091, 287.187131, 507.362694, 167.02614, -13.799994, 172.293762]
+      tool: flange
 
 No ROS, no UI.
 """
@@ -98,7 +98,8 @@ class Waypoints:
             {'name': p.name, 'joints_deg': [round(math.degrees(v), 6) for v in p.joints],
              'pose_base': [round(v, 6) for v in p.pose], 'tool': p.tool}
             for p in self.points]}
-        Path(path).write_text(yaml.safe_dump(data, sort_keys=False), encoding='utf-8')
+        Path(path).write_text(yaml.safe_dump(data, sort_keys=False, default_flow_style=None),
+                              encoding='utf-8')
 
     @classmethod
     def load(cls, path: str | Path) -> Waypoints:

@@ -265,6 +265,7 @@ def test_waypoints_recorded_replayed_ptp_and_lin_saved_and_loaded(bridge, tmp_pa
             before = bridge.pendant.last_stamp
             await press(app, *mode_keys)
             for _ in range(ATTEMPTS):  # again if the link failed it, as a user would
+                await at_rest(bridge.pendant)           # LIN starts from rest only
                 app.notice('')
                 await press(app, 'v')
                 assert await wait_for(lambda: ' done: ' in _text(app, 'notice')
@@ -301,10 +302,15 @@ def test_in_a_real_terminal_keys_move_the_arm_and_ctrl_c_stops_it(bridge):
             assert 'base' in screen and 'world' in screen and 'JOINT jog' in screen, screen
             assert 'top' in screen and 'side' in screen, screen
             start = await at_rest(bridge.pendant)
-            for _ in range(40):                      # a held key: repeats every 30 ms
-                term.keys('w')
-                await asyncio.sleep(0.03)
-            end = await at_rest(bridge.pendant)
+            for _ in range(ATTEMPTS):  # again if a link failure ended the jog
+                for _ in range(40):                      # a held key: repeats every 30 ms
+                    term.keys('w')
+                    await asyncio.sleep(0.03)
+                end = await at_rest(bridge.pendant)
+                if (math.degrees(end[6] - start[6]) > 0.5 or not any(
+                        why in bridge.pendant.status().get('last_reason', '')
+                        for why in LINK_FAILURES)):
+                    break
             assert math.degrees(end[6] - start[6]) > 0.5, degrees(end)   # w: A6 plus
             assert all(abs(a - b) < 1e-6 for a, b in list(zip(start, end))[:6])
             await asyncio.sleep(0.3)

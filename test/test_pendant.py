@@ -56,12 +56,18 @@ def _run(bridge, body) -> None:
     asyncio.run(main())
 
 
+async def _entry(app, *keys: str) -> Input:
+    """Press ``keys`` that open the entry; return it once it has the focus."""
+    await press(app, *keys)
+    entry = app.query_one('#goal', Input)
+    assert await wait_for(lambda: entry.has_focus), 'the entry did not open'
+    return entry
+
+
 async def _enter_goal(app, panel_key: str, text: str) -> int:
     """Open the goal entry in a panel, type ``text``, Go; return the stamp before it."""
     before = app.client.last_stamp
-    await press(app, panel_key, 'g')
-    entry = app.query_one('#goal', Input)
-    assert entry.has_focus
+    entry = await _entry(app, panel_key, 'g')
     entry.value = text
     await press(app, 'enter')
     return before
@@ -108,15 +114,19 @@ def test_jog_does_not_stutter_before_the_first_repeat(bridge):
     async def body(app):
         start = await at_rest(bridge.pendant)
         await hold_key(app, '2', 0.5)      # in command mode, the ramp learnt
-        await at_rest(bridge.pendant)
-        await press(app, '1', gap_s=0.0)
-        samples = []
-        for _ in range(10):  # 0.4 s of the 0.55 s before a first repeat is expected
-            await asyncio.sleep(0.04)
-            samples.append(bridge.pendant.joints()[0])
+        for _ in range(ATTEMPTS):  # again if a link failure ended the jog
+            await at_rest(bridge.pendant)
+            await press(app, '1', gap_s=0.0)
+            samples = []
+            for _ in range(10):  # 0.4 s of the 0.55 s before a first repeat is expected
+                await asyncio.sleep(0.04)
+                samples.append(bridge.pendant.joints()[0])
+            await press(app, 'space')
+            if not any(why in bridge.pendant.status().get('last_reason', '')
+                       for why in LINK_FAILURES):
+                break
         steps = [b - a for a, b in zip(samples, samples[1:])]
         assert all(s < 0 for s in steps[1:]), degrees(steps)  # moving down all the way
-        await press(app, 'space')
         assert (await at_rest(bridge.pendant))[0] < start[0] + math.radians(20)
     _run(bridge, body)
 
@@ -144,9 +154,8 @@ def test_typed_joint_goal_is_reached_and_sets_the_speed(bridge):
     """The key g opens the entry with the joints; typed angles and Enter reach them."""
     async def body(app):
         await at_rest(bridge.pendant)
-        await press(app, 'g')
-        entry = app.query_one('#goal', Input)
-        assert entry.has_focus and len(entry.value.split()) == 7, entry.value
+        entry = await _entry(app, 'g')
+        assert len(entry.value.split()) == 7, entry.value
         await press(app, 'escape')
         target = [10, 20, 0, -45, 5, 30, 15]
         before = await _enter_goal(app, 'j', ' '.join(map(str, target)) + ' 50%')
@@ -209,12 +218,12 @@ def test_a_refused_goal_shows_its_reason(bridge):
         assert await wait_for(lambda: 'REFUSED' in _text(app, 'message'))
         message = _text(app, 'message')
         assert 'move_to_pose REFUSED: ' in message and len(message) > 30, message
-        assert 'refused' in _text(app, 'notice')
+        assert await wait_for(lambda: 'refused' in _text(app, 'notice'))
         assert (await at_rest(bridge.pendant)) == pytest.approx(start, abs=1e-9)
         await _enter_goal(app, 'c', '1 2 3')
-        assert 'needs 6 numbers' in _text(app, 'notice')
+        assert await wait_for(lambda: 'needs 6 numbers' in _text(app, 'notice'))
         await press(app, 'escape')
-        assert not app.query_one('#goal', Input).has_focus
+        assert await wait_for(lambda: not app.query_one('#goal', Input).has_focus)
     _run(bridge, body)
 
 
@@ -257,9 +266,9 @@ def test_waypoints_recorded_replayed_ptp_and_lin_saved_and_loaded(bridge, tmp_pa
             await at_rest(bridge.pendant)
             await press(app, 'a')
             assert await wait_for(lambda n=i: len(app.waypoints.points) == n + 1)
-        await press(app, 'up', 'i')
-        app.query_one('#goal', Input).value = 'middle'
+        (await _entry(app, 'up', 'i')).value = 'middle'
         await press(app, 'enter')
+        assert await wait_for(lambda: app.waypoints.selected_name() == 'middle')
         assert [p.name for p in app.waypoints.points.points] == ['P1', 'middle', 'P3']
         for mode_keys, kind in (((), 'PTP'), (('m',), 'LIN')):
             before = bridge.pendant.last_stamp
@@ -277,15 +286,15 @@ def test_waypoints_recorded_replayed_ptp_and_lin_saved_and_loaded(bridge, tmp_pa
             reached = degrees(await at_rest(bridge.pendant))
             assert reached == pytest.approx(poses[2], abs=1e-3), (kind, reached)
         path = tmp_path / 'points.yaml'
-        await press(app, 's')
-        app.query_one('#goal', Input).value = str(path)
+        (await _entry(app, 's')).value = str(path)
         await press(app, 'enter')
         assert await wait_for(lambda: path.exists())
         await press(app, 'x', 'x')
+        assert await wait_for(lambda: len(app.waypoints.points) == 1)
         assert [p.name for p in app.waypoints.points.points] == ['P1']
-        await press(app, 'o')
-        assert app.query_one('#goal', Input).value == str(path)
+        assert (await _entry(app, 'o')).value == str(path)
         await press(app, 'enter')
+        assert await wait_for(lambda: len(app.waypoints.points) == 3)
         assert [p.name for p in app.waypoints.points.points] == ['P1', 'middle', 'P3']
         assert await wait_for(lambda: 'middle' in _text(app, 'waypoints'))
     _run(bridge, body)

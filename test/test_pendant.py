@@ -15,6 +15,7 @@ import math
 import subprocess
 import sys
 
+from lwr4_fri_bridge.ros.pendant import view
 from lwr4_fri_bridge.ros.pendant.app import PendantApp
 from lwr4_fri_bridge.ros.pendant.cli import stop_if_ours
 from lwr4_fri_bridge.ros.pendant.goals import kuka_distance
@@ -88,7 +89,8 @@ def test_live_view_shows_joints_pose_link_and_motion(bridge):
         live = bridge.pendant.live()
         pose = _text(app, 'pose')
         assert f'X{live.tcp_base[0]:+8.1f}' in pose and f'Z{live.tcp_world[2]:+8.1f}' in pose
-        assert 'last goal: none' in _text(app, 'message')
+        assert await wait_for(lambda: _text(app, 'message')
+                              == view.outcome_line(bridge.pendant.status())[0])
     _run(bridge, body)
 
 

@@ -28,6 +28,8 @@ from textual.widgets import Input, Static
 SIZE = (80, 24)
 #: How often a replay goes again when the link failed it (a fallback, a link timeout).
 ATTEMPTS = 5
+#: Where the Cartesian tests start, deg: the TCP 0.66 m from the base, far from any limit.
+START_DEG = (0, 40, 0, -80, 0, 50, 0)
 NAMES = ('A1', 'A2', 'E1', 'A3', 'A4', 'A5', 'A6')
 
 
@@ -55,6 +57,13 @@ def _run(bridge, body) -> None:
             await body(app)
             await press(app, 'space')
     asyncio.run(main())
+
+
+async def _start_at(app, bridge, joints_deg=START_DEG) -> None:
+    """Move to a pose well inside the reach first: the earlier tests left the arm anywhere."""
+    before = await _enter_goal(app, 'j', ' '.join(map(str, joints_deg)))
+    assert (await goal_done(bridge.pendant, before))['last_outcome'] == 'SUCCEEDED'
+    await at_rest(bridge.pendant)
 
 
 async def _entry(app, *keys: str) -> Input:
@@ -175,7 +184,7 @@ def test_typed_joint_goal_is_reached_and_sets_the_speed(bridge):
 def test_cartesian_jog_moves_the_tcp_along_the_keyed_axis(bridge):
     """In the Cartesian panel, holding 6 raises the TCP in Z; X and Y stay."""
     async def body(app):
-        await at_rest(bridge.pendant)
+        await _start_at(app, bridge)
         before = bridge.pendant.live().tcp_base
         await press(app, 'c')
         await hold_key(app, '6', 1.0)
@@ -190,7 +199,7 @@ def test_cartesian_jog_moves_the_tcp_along_the_keyed_axis(bridge):
 def test_cartesian_step_in_tool_frame_and_typed_lin_goal_are_reached(bridge):
     """A tool-frame step keeps the orientation; a typed LIN goal in base is reached."""
     async def body(app):
-        await at_rest(bridge.pendant)
+        await _start_at(app, bridge)
         start = bridge.pendant.live().tcp_base
         before = bridge.pendant.last_stamp
         await press(app, 'c', 'b', 't', ']', ']', '2')    # step 10 mm along tool +X
@@ -217,9 +226,9 @@ def test_a_refused_goal_shows_its_reason(bridge):
     async def body(app):
         start = await at_rest(bridge.pendant)
         await _enter_goal(app, 'c', '5000 0 300 0 90 0 base ptp')
-        assert await wait_for(lambda: 'REFUSED' in _text(app, 'message'))
+        assert await wait_for(lambda: 'move_to_pose REFUSED: ' in _text(app, 'message'))
         message = _text(app, 'message')
-        assert 'move_to_pose REFUSED: ' in message and len(message) > 30, message
+        assert 'out of reach' in message, message
         assert await wait_for(lambda: 'refused' in _text(app, 'notice'))
         assert (await at_rest(bridge.pendant)) == pytest.approx(start, abs=1e-9)
         await _enter_goal(app, 'c', '1 2 3')
@@ -341,7 +350,9 @@ def test_in_a_real_terminal_keys_move_the_arm_and_ctrl_c_stops_it(bridge):
                 term.screen()
             stopped = await at_rest(bridge.pendant)
             assert math.degrees(stopped[6] - end[6]) < 110.0   # stopped short of the goal
-            assert 'stop' in term.screen()
+            reason = bridge.pendant.status().get('last_reason', '')
+            if not any(why in reason for why in LINK_FAILURES):  # else it ended by itself
+                assert 'lwr4_pendant: stop succeeded' in term.screen(), (term.screen(), reason)
         finally:
             term.close()
         await asyncio.to_thread(bridge.pendant.set_parameter, 'speed_override', 1.0)

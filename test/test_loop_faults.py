@@ -31,6 +31,7 @@ from lwr4_fri_bridge.sim.simulator import RobotSimulator
 import numpy as np
 from process_helpers import pause
 import pytest
+from sim_helpers import sim_command
 from test_control_loop import assert_within_limits, CYCLE_MS, DT, STATE_CMD
 
 REST = (0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0)
@@ -87,11 +88,9 @@ class FaultRig:
         """Start a simulator on the rig's KRC port; wait until the loop mirrors a new cycle."""
         snap = self.client.latest()
         seen = snap.cycle if snap else 0
-        sim = subprocess.Popen([
-            sys.executable, '-m', 'lwr4_fri_bridge.sim', '--remote',
-            f'127.0.0.1:{self.client.address[1]}', '--bind', f'127.0.0.1:{self.krc_port}',
-            '--cycle-ms', str(CYCLE_MS), '--record', str(self.tmp / f'record{len(self.sims)}.npz'),
-            *args])
+        sim = subprocess.Popen(sim_command(
+            self.client.address[1], CYCLE_MS, '--bind', f'127.0.0.1:{self.krc_port}',
+            '--record', str(self.tmp / f'record{len(self.sims)}.npz'), *args))
         self.sims.append(sim)
         self.client.wait_for(lambda s: s.cycle > seen + 5 and s.state is LoopState.MONITOR, 15.0)
         return sim

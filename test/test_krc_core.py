@@ -9,7 +9,10 @@ from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.fri.handshake import (ECHO_INDEX, FallbackReason, KrlPhase, PHASE_INDEX,
                                            REASON_INDEX, REQUEST_INDEX, SESSIONS_INDEX)
 from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket, mirror_joint_position
+from lwr4_fri_bridge.kinematics import chain
+from lwr4_fri_bridge.kinematics.frames import relative_frame
 from lwr4_fri_bridge.robot_types import FriControl, FriQuality, FriState, LWR4_LIMITS
+from lwr4_fri_bridge.sim.arm_model import wire_jacobian
 from lwr4_fri_bridge.sim.config import SimulatorConfig
 from lwr4_fri_bridge.sim.faults import FaultConfig
 from lwr4_fri_bridge.sim.krc import (check_command, CommandStatus, KrcCore, POSITION_TOLERANCE_RAD,
@@ -416,3 +419,49 @@ def test_close_sends_closing_and_the_record_has_every_row():
     assert set(rec['cmd_status']) == {CommandStatus.IN_TIME}
     assert FriState.CMD in set(rec['cmd_state'])
     assert float(rec['cycle_s']) == CYCLE_MS * 1e-3
+
+
+def _scripted_run(ahead: bool) -> tuple[list[bytes], dict]:
+    """Run moves, misses, a speed violation and drives off; with or without prepare()."""
+    remote = FakeRemote(faults=FaultConfig(drives_off_at_s=1.2, drives_on_at_s=1.3))
+    writer = protocol.MeasurementWriter()
+    sent = []
+
+    def cycle(target=None, answer=True):
+        if answer and remote.send(target) is CommandStatus.IN_TIME and ahead:
+            remote.core.prepare(writer)
+        remote.t_ns += PERIOD_NS
+        remote.msr = remote.core.step(remote.t_ns)
+        msr = remote.msr
+        sent.append(bytes(writer.write(msr)))
+        assert sent[-1] == protocol.encode_measurement(msr)
+        # Exactly the kinematics of the joints it reports, each cycle.
+        assert msr.msr_cart_pos == chain.flange_rows(msr.msr_jnt_pos)
+        assert msr.jacobian == wire_jacobian(chain.link_frames(msr.msr_jnt_pos))
+        q_cmd = mirror_joint_position(msr)
+        assert msr.cmd_cart_pos_fri_offset == pytest.approx(relative_frame(
+            msr.cmd_cart_pos, chain.flange_rows(q_cmd)), abs=1e-12)
+
+    remote.enter_command()
+    for k in range(700):
+        if remote.msr.state != FriState.CMD:
+            remote.request = 0 if phase(remote.msr) == KrlPhase.FAULT else 1
+            cycle()
+            continue
+        target = list(mirror_joint_position(remote.msr))
+        for j in range(7):
+            target[j] += 0.3 * LWR4_LIMITS.velocity[j] * CYCLE_MS * 1e-3 * math.cos(0.01 * k + j)
+        if k == 150:
+            target[2] += 2.0 * LWR4_LIMITS.velocity[2] * CYCLE_MS * 1e-3  # too fast
+        cycle(target, answer=k % 97 != 0)
+    return sent, remote.core.summary()
+
+
+def test_computing_ahead_changes_no_byte():
+    """prepare() after each in-time answer: the same measurements, the same summary."""
+    plain, plain_summary = _scripted_run(ahead=False)
+    ahead, ahead_summary = _scripted_run(ahead=True)
+    assert ahead_summary == plain_summary
+    assert plain_summary['limit_violations'] and plain_summary['drive_events']
+    assert plain_summary['bridged'] >= 3 and plain_summary['sessions'] >= 3
+    assert ahead == plain

@@ -23,7 +23,11 @@ The simulated LWR4+: a stiff joint position servo plus the data a KRC reports (p
 * **Temperatures.** 30 degC plus a slow first-order rise with the square of the torque.
 
 Every value is a tuple that is handed on unchanged (the same object) while it stands still,
-so a cycle at rest computes little and the measurement writer repacks little.
+so a cycle at rest computes little and the measurement writer repacks little. A moving cycle
+can be computed ahead: :meth:`ArmModel.prepare` and :meth:`CommandFrames.prepare`, called
+with the command the next cycle will most likely execute (the answer that just arrived),
+keep the results of the same pure functions keyed by their inputs; the next cycle takes
+them only if its inputs are those, so its numbers are the same either way.
 """
 
 from __future__ import annotations
@@ -107,6 +111,7 @@ class CommandFrames:
         self._poses: dict[tuple[float, ...], Frame12] = {}
         self._of: tuple = (None, None)  # (base, command) of the frames below
         self._frames: tuple = ()
+        self._next: tuple = (None, None, ())  # (base, command, frames) computed ahead
 
     def pose(self, q: tuple[float, ...]) -> Frame12:
         """Return the flange pose of ``q`` (cached: commands often repeat)."""
@@ -128,14 +133,29 @@ class CommandFrames:
         """
         of = self._of
         if base is not of[0] or q_cmd != of[1]:
-            if base is None:
-                self._frames = (q_cmd, _ZERO_JOINTS, self.pose(q_cmd), IDENTITY_FRAME)
+            ahead = self._next
+            if base is ahead[0] and q_cmd == ahead[1]:
+                self._frames = ahead[2]
             else:
-                base_pose = self.pose(base)
-                self._frames = (base, tuple([c - b for c, b in zip(q_cmd, base)]), base_pose,
-                                relative_frame(base_pose, self.pose(q_cmd)))
+                self._frames = self._compute(q_cmd, base)
             self._of = (base, q_cmd)
         return self._frames
+
+    def prepare(self, q_cmd: tuple[float, ...], base: tuple[float, ...] | None) -> tuple:
+        """Compute :meth:`of` ``(q_cmd, base)`` now, for a later call; return it."""
+        of, ahead = self._of, self._next
+        if base is of[0] and q_cmd == of[1]:
+            return self._frames
+        if base is not ahead[0] or q_cmd != ahead[1]:
+            self._next = ahead = (base, q_cmd, self._compute(q_cmd, base))
+        return ahead[2]
+
+    def _compute(self, q_cmd: tuple[float, ...], base: tuple[float, ...] | None) -> tuple:
+        if base is None:
+            return (q_cmd, _ZERO_JOINTS, self.pose(q_cmd), IDENTITY_FRAME)
+        base_pose = self.pose(base)
+        return (base, tuple([c - b for c, b in zip(q_cmd, base)]), base_pose,
+                relative_frame(base_pose, self.pose(q_cmd)))
 
 
 def dynamics(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -213,6 +233,11 @@ class ArmModel:
         self._settled_on: tuple[float, ...] | None = None  # the command the servo rests at
         self._settled_dt = 0.0
         self._torque: tuple[float, ...] = ()
+        # Computed ahead by prepare() (or kept from the last call), keyed by their inputs:
+        self._servo_of: tuple = (None, None, 0.0, None)  # (q, q_cmd, dt, next q)
+        self._next_kin: tuple = (None, [], ())  # (q, link frames, (pose, Jacobian))
+        self._next_model: tuple = (None, ())  # (q, (gravity, mass matrix))
+        self._next_torque: tuple = (None, None, None, ())  # (q, q_cmd, gravity, torque)
 
     def _alpha(self, dt_s: float) -> float:
         alpha = self._alpha_for.get(dt_s)
@@ -231,16 +256,81 @@ class ArmModel:
         """
         if not drives_on or (q_cmd == self._settled_on and dt_s == self._settled_dt):
             return
-        alpha = self._alpha(dt_s)
-        lower, upper = self._limits.lower, self._limits.upper
-        q = tuple([min(max(q + alpha * (c - q), lo), hi)
-                   for q, c, lo, hi in zip(self.q, q_cmd, lower, upper)])
+        q = self._servo(q_cmd, dt_s)
         if q != self.q:
             self.q = q
         elif type(q_cmd) is tuple:
             # The lag has converged onto this command (a fixed point): the joints stay
             # where they are until the command changes.
             self._settled_on, self._settled_dt = q_cmd, dt_s
+
+    def _servo(self, q_cmd: Sequence[float], dt_s: float) -> tuple[float, ...]:
+        """Return where the servo takes the joints from :attr:`q` in one cycle."""
+        memo = self._servo_of
+        if memo[0] is self.q and memo[2] == dt_s and q_cmd == memo[1]:
+            return memo[3]
+        alpha = self._alpha(dt_s)
+        lower, upper = self._limits.lower, self._limits.upper
+        q = tuple([min(max(q + alpha * (c - q), lo), hi)
+                   for q, c, lo, hi in zip(self.q, q_cmd, lower, upper)])
+        if type(q_cmd) is tuple:  # a list could change under the memo
+            self._servo_of = (self.q, q_cmd, dt_s, q)
+        return q
+
+    def prepare(self, q_cmd: tuple[float, ...], dt_s: float) -> ArmData | None:
+        """
+        Compute now what the next :meth:`step` and :meth:`data` with ``q_cmd`` will use.
+
+        For a cycle that moves with the drives on: the servo's next joints, their pose and
+        Jacobian, the model terms if they are due, the torque. Nothing visible changes;
+        the next cycle takes these only if its inputs are the same (else it computes).
+
+        :param q_cmd: the command the next cycle will most likely execute, rad
+        :param dt_s: cycle time, s
+        :return: the data the next cycle will then report (with today's temperatures), or
+            None if the servo rests at ``q_cmd`` (nothing to compute)
+        """
+        if q_cmd == self._settled_on and dt_s == self._settled_dt:
+            return None
+        q = self._servo(q_cmd, dt_s)
+        if q == self.q:
+            q = self.q
+        frames, (cart, jac_rows) = self._kinematics(q)
+        model = self._model
+        if q != self._model_q and (self._model_q is None or
+                                   self._clock_s + dt_s - self._model_s >= MODEL_PERIOD_S):
+            model = self._model_terms(q, frames)
+        grav, mass_rows = model
+        torque = self._torque_of(q, q_cmd, grav)
+        self._next_torque = (q, q_cmd, grav, torque)
+        return ArmData(q, cart, torque, grav, jac_rows, mass_rows, self.temperature)
+
+    def _kinematics(self, q: tuple[float, ...]) -> tuple[list[Frame12], tuple]:
+        """Return the link frames and (flange pose, wire Jacobian) of ``q``."""
+        ahead = self._next_kin
+        if ahead[0] is q or (ahead[0] is not None and ahead[0] == q):
+            return ahead[1], ahead[2]
+        frames = link_frames(q)
+        kin = (chain.flange_rows(q), wire_jacobian(frames))
+        self._next_kin = (q, frames, kin)
+        return frames, kin
+
+    def _model_terms(self, q: tuple[float, ...], frames: list[Frame12]) -> tuple:
+        """Return (gravity, mass matrix) of ``q`` as tuples; ``frames`` are its link frames."""
+        ahead = self._next_model
+        if ahead[0] is not None and ahead[0] == q:
+            return ahead[1]
+        gravity, mass = link_dynamics(frames)
+        model = (tuple(gravity.tolist()), tuple(mass.ravel().tolist()))
+        self._next_model = (q, model)
+        return model
+
+    def _torque_of(self, q: tuple[float, ...], q_cmd: tuple[float, ...],
+                   grav: tuple[float, ...]) -> tuple[float, ...]:
+        """Return gravity plus the servo term, clipped to the torque limits, Nm."""
+        k = SERVO_STIFFNESS_NM_PER_RAD
+        return tuple([min(max(g + k * (c - m), -t), t)
+                      for g, c, m, t in zip(grav, q_cmd, q, self._limits.torque)])
 
     def place(self, q: tuple[float, ...]) -> None:
         """Put the joints at ``q`` (rad): the impedance strategies move the arm themselves."""
@@ -256,13 +346,11 @@ class ArmModel:
     def _refresh(self) -> None:
         key = self.q
         if key != self._kin_q:
-            self._frames = link_frames(key)
-            self._kin = (chain.flange_rows(key), wire_jacobian(self._frames))
+            self._frames, self._kin = self._kinematics(key)
             self._kin_q = key
         if key != self._model_q and (self._model_q is None
                                      or self._clock_s - self._model_s >= MODEL_PERIOD_S):
-            gravity, mass = link_dynamics(self._frames)  # the frames of key, just above
-            self._model = (tuple(gravity.tolist()), tuple(mass.ravel().tolist()))
+            self._model = self._model_terms(key, self._frames)  # the frames of key, above
             self._model_q = key
             self._model_s = self._clock_s
 
@@ -291,9 +379,11 @@ class ArmModel:
                                   for g, m, t in zip(grav, motor, self._limits.torque)])
             self._torque_inputs = (None, None, None)
         elif key is not inputs[0] or grav is not inputs[2] or q_cmd != inputs[1]:
-            k = SERVO_STIFFNESS_NM_PER_RAD
-            self._torque = tuple([min(max(g + k * (c - m), -t), t)
-                                  for g, c, m, t in zip(grav, q_cmd, key, self._limits.torque)])
+            ahead = self._next_torque
+            if key is ahead[0] and grav is ahead[2] and q_cmd == ahead[1]:
+                self._torque = ahead[3]
+            else:
+                self._torque = self._torque_of(key, q_cmd, grav)
             self._torque_inputs = (key, q_cmd, grav)
         torque = self._torque
         if self._clock_s - self._thermal_s >= THERMAL_PERIOD_S:

@@ -42,6 +42,7 @@ from lwr4_fri_bridge.fri.protocol import CommandPacket, MeasurementPacket
 from lwr4_fri_bridge.fri.strategy import control_of, ImpedanceFields, Strategy
 from lwr4_fri_bridge.kinematics.frames import relative_frame
 from lwr4_fri_bridge.robot_types import FriQuality, FriState, LWR4_LIMITS
+from lwr4_fri_bridge.sim.ahead import CycleAhead
 from lwr4_fri_bridge.sim.arm_model import ArmModel, CommandFrames
 from lwr4_fri_bridge.sim.command_checks import (check_command, LimitCheck,  # noqa: F401
                                                 POSITION_TOLERANCE_RAD, SPEED_TOLERANCE_RAD,
@@ -155,6 +156,7 @@ class KrcCore:
         self.rejected.update({reason.value: 0 for reason in protocol.RejectReason})
         # Time, measured and commanded joints of the last measurement (None before it).
         self._last_cycle: tuple[float, tuple[float, ...], tuple[float, ...]] | None = None
+        self._ahead = CycleAhead(self._cycle_s, self._limits)
 
     # -- life cycle ------------------------------------------------------------------
     def start(self, t_ns: int) -> None:
@@ -234,6 +236,12 @@ class KrcCore:
         return CommandStatus.UNKNOWN_REFL
 
     # -- the cycle -------------------------------------------------------------------
+    def prepare(self, writer: protocol.MeasurementWriter | None = None) -> None:
+        """Compute the costly part of the next :meth:`step` now (:class:`CycleAhead`)."""
+        if self._program.strategy == Strategy.POSITION:
+            self._ahead.prepare(self._answer, self._open, self._active, self._start_pos,
+                                self._arm, self._frames, writer)
+
     def mark_sent(self, t_ns: int) -> None:
         """Set the send time of the measurement :meth:`step` just returned (latency origin)."""
         if self._open is not None:
@@ -259,7 +267,7 @@ class KrcCore:
             reason = self._gate.check(time_s, self._executed, strategy, self._active,
                                       self._cart_cmd, self._cycle_s)
         if was_command and drives_on and candidate is not None and not reason:
-            violation = check_command(candidate, self._active, self._cycle_s, self._limits)
+            violation = self._ahead.check(candidate, self._active)
             if violation is not None:
                 self.limit_violations.append((time_s, violation))
                 reason = violation.reason
@@ -416,6 +424,7 @@ class KrcCore:
             self._recorder.cycle(CycleRow(t_ns - (self._t0_ns or 0), seq, state, program.phase,
                                           quality, self._power, data.msr_jnt_pos, q_cmd))
         self._last_cycle = (time_s, data.msr_jnt_pos, q_cmd)
+        self._ahead.last = packet
         return packet
 
     # -- results ---------------------------------------------------------------------

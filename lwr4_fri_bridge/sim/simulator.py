@@ -9,7 +9,10 @@ deadlines, ``next_ns += period_ns``: the loop sleeps in ``select`` (microsecond 
 waking for every command) until ``spin_us`` before the deadline, then busy-polls the
 socket. If a measurement went out so late that the next deadline is less than half a
 cycle away, that deadline is skipped (counted as an overrun) rather than squeezing the
-remote's answer window or bursting; the grid of deadlines never drifts.
+remote's answer window or bursting; the grid of deadlines never drifts. When an answer
+arrives in time, the costly part of the next cycle is computed then
+(:meth:`~lwr4_fri_bridge.sim.krc.KrcCore.prepare`), so that at the deadline little is left
+between the wake-up and the send.
 
 Commands are timed at their arrival: the kernel stamps each datagram as it reaches the
 socket (``SO_TIMESTAMPNS``), so the simulator's own wake-up and scheduling delays (a real
@@ -33,7 +36,7 @@ import time
 from lwr4_fri_bridge.fri import protocol
 from lwr4_fri_bridge.sim.config import SimulatorConfig
 from lwr4_fri_bridge.sim.faults import FaultInjector, NetworkEmulator
-from lwr4_fri_bridge.sim.krc import KrcCore, SimSnapshot
+from lwr4_fri_bridge.sim.krc import CommandStatus, KrcCore, SimSnapshot
 from lwr4_fri_bridge.sim.report import Histogram, Recording
 
 __all__ = ['RobotSimulator', 'SimSnapshot', 'SimulatorConfig']
@@ -73,6 +76,7 @@ class RobotSimulator:
         self._rx = bytearray(_RX_SIZE)
         self._rx_buffers = [self._rx]
         self._rx_view = memoryview(self._rx)
+        self._writer = protocol.MeasurementWriter()
         self._lock = threading.Lock()
         # A plain flag, not an Event: request_stop() runs in signal handlers, which must
         # not take a lock (a second signal inside Event.set() would wait on it forever).
@@ -191,7 +195,7 @@ class RobotSimulator:
             core.start(t0)
         end_ns = None if duration_s is None else t0 + int(duration_s * 1e9)
         next_ns = t0
-        write = protocol.MeasurementWriter().write  # one reused buffer, changed fields only
+        write = self._writer.write  # one reused buffer, changed fields only
         direct = network.transparent  # no network faults: send at once, no queue, no copy
         sock, remote = self._sock, self._remote
         perf_ns, cpu_ns = time.perf_counter_ns, time.thread_time_ns
@@ -290,7 +294,9 @@ class RobotSimulator:
                 self.loop_counters['dropped_cmd'] += 1
                 continue
             with self._lock:
-                core.receive(now, view[:n], source)
+                if core.receive(now, view[:n], source) is CommandStatus.IN_TIME:
+                    # The measurement it answers has gone out: its buffer is free again.
+                    core.prepare(self._writer)
 
     def _send_due(self, now_ns: int) -> None:
         for datagram in self._network.pop_due(now_ns):

@@ -84,6 +84,13 @@ def _typed(parse: Callable[[str], object]) -> Callable[[str], object]:
     return parsed
 
 
+def _spin(text: str) -> int:
+    value = _parsed(text, int, 'an integer')
+    if not 0 <= value <= 1000:
+        raise argparse.ArgumentTypeError(f'{value} is outside 0..1000')
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``lwr4_fri_sim`` argument parser."""
     p = _Parser(prog=_PROG, description='Simulated KUKA KRC2lr speaking FRI 1.0 over UDP '
@@ -107,6 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='nice value -20..19 when --realtime-priority is 0 (default 0); the '
                    'benchmarks use -10 so that the planning they do beside the remote does not '
                    'delay the simulated controller')
+    p.add_argument('--spin-us', type=_spin, default=SimulatorConfig.spin_us, metavar='US',
+                   help='sleep until this long before each deadline, then poll the socket, us '
+                   f'0..1000 (default {SimulatorConfig.spin_us}; 0: sleep only)')
     p.add_argument('--quality-hold-s', type=_finite, default=0.2, metavar='S',
                    help='quality must stay >= OK this long before friStart (default 0.2)')
     p.add_argument('--max-missed-in-row', type=int, default=1, metavar='N',
@@ -176,7 +186,7 @@ def config_from_args(args: argparse.Namespace) -> SimulatorConfig:
             drives_on_at_s=args.drives_on_at, faults_from_s=args.faults_from,
             faults_until_s=args.faults_until, seed=args.seed),
         record_path=args.record, summary_path=args.summary,
-        allow_non_loopback=args.allow_non_loopback,
+        allow_non_loopback=args.allow_non_loopback, spin_us=args.spin_us,
         pushes=tuple(args.push) + tuple(args.push_wrench))
 
 

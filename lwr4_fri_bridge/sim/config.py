@@ -112,7 +112,7 @@ class SimulatorConfig:
     summary_path: str | None = None
     record: bool = False
     allow_non_loopback: bool = False
-    spin_us: int = 100
+    spin_us: int = 50
     pushes: tuple[Push, ...] = ()
 
     def __post_init__(self) -> None:

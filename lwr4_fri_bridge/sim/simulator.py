@@ -5,12 +5,12 @@
 
 :class:`RobotSimulator` owns the UDP socket and the timing; everything a cycle decides is
 in :class:`~lwr4_fri_bridge.sim.krc.KrcCore` (no sockets). Measurements go out on absolute
-deadlines, ``next_ns += period_ns``: the loop sleeps in ``select`` (microsecond timeouts,
-waking for every command) until ``spin_us`` before the deadline, then busy-polls the
-socket. If a measurement went out so late that the next deadline is less than half a
-cycle away, that deadline is skipped (counted as an overrun) rather than squeezing the
-remote's answer window or bursting; the grid of deadlines never drifts. When an answer
-arrives in time, the costly part of the next cycle is computed then
+deadlines, ``next_ns += period_ns``: the loop sleeps in ``select`` (microsecond timeouts
+with a 1 us timer slack, waking for every command) until ``spin_us`` before the deadline,
+then busy-polls the socket. If a measurement went out so late that the next deadline is
+less than half a cycle away, that deadline is skipped (counted as an overrun) rather than
+squeezing the remote's answer window or bursting; the grid of deadlines never drifts. When
+an answer arrives in time, the costly part of the next cycle is computed then
 (:meth:`~lwr4_fri_bridge.sim.krc.KrcCore.prepare`), so that at the deadline little is left
 between the wake-up and the send.
 
@@ -26,6 +26,7 @@ krl_handshake.md``. The command line is :mod:`lwr4_fri_bridge.sim.cli` (``lwr4_f
 
 from __future__ import annotations
 
+import ctypes
 import json
 import select
 import socket
@@ -47,6 +48,10 @@ _RX_SIZE = 2048
 _SO_TIMESTAMPNS = 35
 _TIMESPEC = struct.Struct('@qq')
 _ANCILLARY_SPACE = socket.CMSG_SPACE(_TIMESPEC.size)
+#: Linux ``prctl`` options, and the timer slack the simulator's thread asks for, ns.
+_PR_SET_TIMERSLACK = 29
+_PR_GET_TIMERSLACK = 30
+_TIMER_SLACK_NS = 1000
 
 
 class RobotSimulator:
@@ -85,6 +90,8 @@ class RobotSimulator:
         self._thread: threading.Thread | None = None
         self._ran = False
         self._t0_ns = 0
+        #: The timer slack of the loop's thread once it runs, ns (0: not set).
+        self.timer_slack_ns = 0
         #: Wake-up to send, wall clock (with any time a remote woken by the send ran first).
         self.cycle_cost = Histogram()
         #: The same span in this thread's CPU time: what the cycle's work itself costs.
@@ -189,6 +196,7 @@ class RobotSimulator:
         core, network = self._core, self._network
         period_ns = self.config.cycle_ms * 1_000_000
         half_period_ns = period_ns // 2
+        self.timer_slack_ns = _set_timer_slack(_TIMER_SLACK_NS)
         t0 = time.perf_counter_ns()
         self._t0_ns = t0
         with self._lock:
@@ -349,6 +357,7 @@ class RobotSimulator:
                        'cycle_cpu_us': self.cycle_cpu.summary_us(),
                        'wake_lateness_us': self.wake_lateness.summary_us(),
                        'kernel_timestamps': self.kernel_timestamps,
+                       'timer_slack_ns': self.timer_slack_ns,
                        'read_delay_us': self.read_delay.summary_us()}
         return out
 
@@ -367,6 +376,24 @@ class RobotSimulator:
             recording = self.recording()
             if recording is not None:
                 recording.save(self.config.record_path)
+
+
+def _set_timer_slack(slack_ns: int) -> int:
+    """
+    Let this thread's timed waits end within ``slack_ns`` of their time (Linux ``prctl``).
+
+    A normal thread's ``select`` timeout may end up to 50 us late (the kernel's default
+    timer slack, which lets it batch wake-ups); the simulated KRC waits for its deadlines.
+
+    :return: the slack now in force, ns (0 where it cannot be set or read)
+    """
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(slack_ns), 0, 0, 0) != 0:
+            return 0
+        return max(0, int(libc.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)))
+    except (AttributeError, OSError):
+        return 0
 
 
 def _enable_timestamps(sock: socket.socket) -> bool:

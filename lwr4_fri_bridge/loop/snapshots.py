@@ -22,11 +22,28 @@ from lwr4_fri_bridge.kinematics import chain
 from lwr4_fri_bridge.kinematics.frames import compose_frames
 from lwr4_fri_bridge.loop.executor import MotionExecutor
 from lwr4_fri_bridge.loop.messages import LoopState, Snapshot
-from lwr4_fri_bridge.robot_types import FriQuality, FriState, N_JOINTS, wire_enum
+from lwr4_fri_bridge.robot_types import FriQuality, FriState, N_JOINTS
 
 #: A wall-clock reading between two perf_counter readings at most this far apart (ns)
 #: updates the offset between the clocks; a wider pair was split by a preemption.
 _CLOCK_PAIR_NS = 20_000
+_new_tuple = tuple.__new__
+_PHASE = handshake.PHASE_INDEX - 1
+_REASON = handshake.REASON_INDEX - 1
+#: Wire value -> member (as ``wire_enum`` gives it; a value without one stays the number).
+_FRI_STATES = {int(member): member for member in FriState}
+_QUALITIES = {int(member): member for member in FriQuality}
+_SNAPSHOT_FIELDS = (
+    'cycle', 'stamp_ns', 'state', 'fri_state', 'quality', 'control', 'power', 'drive_error',
+    'drive_warning', 'krl_phase', 'krl_reason', 'dt', 'q_msr', 'qd_est', 'tau_msr', 'tau_ext',
+    'ft_ext', 'q_cmd', 'q_krc_cmd', 'krc_tcp', 'tcp', 'tool', 'answer_rate', 'latency',
+    'jitter', 'miss_rate', 'miss_counter', 'rx_period_s', 'answer_time_s', 'lost',
+    'duplicates', 'stale', 'rejected', 'foreign', 'timeouts', 'guard_trips', 'guard_rule',
+    'motion', 'goal_id', 'override', 'fault')
+#: The control-mode fields (``modes``) and their defaults, in record order after those.
+_MODE_FIELDS = tuple(Snapshot._field_defaults.items())
+_NO_MODES: dict = {}
+assert Snapshot._fields == _SNAPSHOT_FIELDS + tuple(k for k, _ in _MODE_FIELDS), Snapshot._fields
 
 
 class SnapshotMaker:
@@ -48,6 +65,7 @@ class SnapshotMaker:
         self._rx_period_s = 0.0
         self._q_prev: tuple[float, ...] | None = None
         self._qd: list[float] = [0.0] * N_JOINTS
+        self._tcp_of: tuple = (None, None, ())  # (q, tool, TCP pose) of the last snapshot
         # time.time_ns() - time.perf_counter_ns(): puts the endpoint's receive time on the
         # wall clock for the snapshot's stamp.
         self._wall_offset_ns = time.time_ns() - time.perf_counter_ns()
@@ -80,52 +98,36 @@ class SnapshotMaker:
             for i in range(N_JOINTS):
                 qd[i] += alpha * ((q[i] - q_prev[i]) / dt - qd[i])
         self._q_prev = q
-        flange = chain.flange_rows(q)
         tool = executor.tool
-        tcp = flange if tool is None else compose_frames(flange, tool)
+        kept = self._tcp_of
+        if q == kept[0] and tool is kept[1] and 0.0 not in q:
+            # The arm stands still: the same pose, computed once (a zero angle is left out:
+            # -0.0 == 0.0, but its pose may differ in the sign of a zero).
+            tcp = kept[2]
+        else:
+            flange = chain.flange_rows(q)
+            tcp = flange if tool is None else compose_frames(flange, tool)
+            self._tcp_of = (q, tool, tcp)
         self.cycle += 1
-        return Snapshot(
-            cycle=self.cycle,
-            stamp_ns=rx_ns + self._wall_offset(),
-            state=state,
-            fri_state=wire_enum(FriState, msr.state),
-            quality=wire_enum(FriQuality, msr.quality),
-            control=msr.control,
-            power=msr.power,
-            drive_error=msr.error,
-            drive_warning=msr.warning,
-            krl_phase=msr.krl_int[handshake.PHASE_INDEX - 1],
-            krl_reason=msr.krl_int[handshake.REASON_INDEX - 1],
-            dt=dt,
-            q_msr=q,
-            qd_est=tuple(self._qd),
-            tau_msr=msr.msr_jnt_trq,
-            tau_ext=msr.est_ext_jnt_trq,
-            ft_ext=msr.est_ext_tcp_ft,
-            q_cmd=q_cmd,
-            q_krc_cmd=mirror_joint_position(msr),
-            krc_tcp=msr.msr_cart_pos,
-            tcp=tcp,
-            tool=executor.tool_name,
-            answer_rate=msr.answer_rate,
-            latency=msr.latency,
-            jitter=msr.jitter,
-            miss_rate=msr.miss_rate,
-            miss_counter=msr.miss_counter,
-            rx_period_s=self._rx_period_s,
-            answer_time_s=(sent_ns - rx_ns) * 1e-9,
-            lost=stats.lost,
-            duplicates=stats.duplicates,
-            stale=stats.stale,
-            rejected=stats.rejected_total + stats.implausible,
-            foreign=stats.foreign,
-            timeouts=timeouts,
-            guard_trips=executor.guard_trips,
-            guard_rule=executor.guard_rule,
-            motion=executor.kind,
-            goal_id=goal_id,
-            override=executor.override,
-            fault=fault, **(modes or {}))
+        state_value, quality_value = msr.state, msr.quality
+        krl_int = msr.krl_int
+        extra = modes or _NO_MODES
+        # Built by position, in the order of _SNAPSHOT_FIELDS and then _MODE_FIELDS (checked
+        # against Snapshot's fields at import): a 48-keyword call costs about three times as
+        # much, every cycle.
+        return _new_tuple(Snapshot, (
+            self.cycle, rx_ns + self._wall_offset(), state,
+            _FRI_STATES.get(state_value, state_value),
+            _QUALITIES.get(quality_value, quality_value),
+            msr.control, msr.power, msr.error, msr.warning,
+            krl_int[_PHASE], krl_int[_REASON], dt,
+            q, tuple(self._qd), msr.msr_jnt_trq, msr.est_ext_jnt_trq, msr.est_ext_tcp_ft,
+            q_cmd, mirror_joint_position(msr), msr.msr_cart_pos, tcp, executor.tool_name,
+            msr.answer_rate, msr.latency, msr.jitter, msr.miss_rate, msr.miss_counter,
+            self._rx_period_s, (sent_ns - rx_ns) * 1e-9,
+            stats.lost, stats.duplicates, stats.stale, stats.rejected_total + stats.implausible,
+            stats.foreign, timeouts, executor.guard_trips, executor.guard_rule, executor.kind,
+            goal_id, executor.override, fault, *[extra.get(k, d) for k, d in _MODE_FIELDS]))
 
     def _wall_offset(self) -> int:
         """Return time.time_ns() - time.perf_counter_ns(), from a reading no preemption split."""

@@ -278,8 +278,10 @@ class FriEndpoint:
         :raises EndpointError: the socket failed
         """
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        # The socket keeps its timeout while the callers' stays the same (every cycle):
+        # no settimeout, no ioctl, unless a rejected datagram used up part of it.
+        remaining = None if timeout_s is None else max(0.0, timeout_s)
         while True:
-            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
             if remaining != self._timeout:
                 self._sock.settimeout(remaining)
                 self._timeout = remaining
@@ -294,6 +296,7 @@ class FriEndpoint:
                 return msr
             if remaining == 0.0:
                 return None
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
 
     def arm_answer(self, jnt_pos: tuple[float, ...] | list[float]) -> None:
         """

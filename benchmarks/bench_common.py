@@ -35,7 +35,7 @@ from lwr4_fri_bridge.fri import handshake, protocol
 from lwr4_fri_bridge.loop.config import LoopConfig
 from lwr4_fri_bridge.loop.ring import RingReader
 from lwr4_fri_bridge.loop.ring_record import INT_FIELDS, OFFSETS
-from lwr4_fri_bridge.realtime import CpuWakeLatency
+from lwr4_fri_bridge.realtime import CpuWakeLatency, LoopScheduling
 
 
 def add_wake_latency_option(parser: argparse.ArgumentParser) -> None:
@@ -64,16 +64,44 @@ def hold_wake_latency(max_us: int) -> CpuWakeLatency:
 #: The simulator stands in for a controller of its own: nice -10 keeps the benchmark's own
 #: work (planning LINs, the ROS subscriber) from delaying its measurements, in every run.
 SIMULATOR_NICE = -10
+#: How the simulator runs beside a loop process on a CPU of its own: on that CPU, this much
+#: above the loop's SCHED_FIFO priority (see :func:`place_simulator`).
+SIMULATOR_ABOVE_LOOP = 10
+_simulator_scheduling: list[str] = ['--nice', str(SIMULATOR_NICE)]
+
+
+def place_simulator(plan: LoopScheduling) -> str:
+    """
+    Choose where every later simulator runs, for the loop scheduling ``plan``; describe it.
+
+    Opt-in (``bench_node.py --sim-on-loop-cpu``): with the loop on a CPU of its own at
+    SCHED_FIFO (``isolated``) the simulator shares that CPU at a higher SCHED_FIFO priority,
+    so that ROS on the other CPUs cannot delay its clock and the loop it wakes does not run
+    inside its sendto. Measured on the 2-vCPU VM (msg_docs/simulator.md, Timing): far fewer
+    skipped deadlines (0.3-1 % against 3-33 %) and the simulator's own cost as its cycle
+    cost, but on a quiet machine the remotes, the bare echo too, missed 10x more answers
+    (anything long the simulator does, e.g. a garbage collection, holds their CPU), so it
+    is not the default. Otherwise (``shared``) it runs at nice -10 wherever the kernel puts
+    it, as by default.
+    """
+    global _simulator_scheduling
+    if plan.loop_cpus and plan.realtime_priority:
+        priority = min(99, plan.realtime_priority + SIMULATOR_ABOVE_LOOP)
+        _simulator_scheduling = ['--cpus', ','.join(map(str, plan.loop_cpus)),
+                                 '--realtime-priority', str(priority)]
+        return f'simulator on CPU {",".join(map(str, plan.loop_cpus))} at SCHED_FIFO {priority}'
+    _simulator_scheduling = ['--nice', str(SIMULATOR_NICE)]
+    return f'simulator on any CPU at nice {SIMULATOR_NICE}'
 
 
 def start_simulator(port: int, seconds: float, summary: Path, cycle_ms: int = 1,
                     extra: tuple[str, ...] = ()) -> subprocess.Popen:
-    """Start the KRC simulator aimed at 127.0.0.1:port for ``seconds``."""
+    """Start the KRC simulator aimed at 127.0.0.1:port for ``seconds`` (see place_simulator)."""
     return subprocess.Popen([
         sys.executable, '-m', SIM_MODULE,
         '--remote', f'127.0.0.1:{port}', '--cycle-ms', str(cycle_ms),
         '--duration-s', str(seconds), '--summary', str(summary),
-        '--nice', str(SIMULATOR_NICE), *extra])
+        *_simulator_scheduling, *extra])
 
 
 def read_summary(sim: subprocess.Popen, summary: Path) -> dict:

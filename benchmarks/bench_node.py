@@ -51,8 +51,8 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(101, 232)))
 
 from bench_common import (add_wake_latency_option, CpuMeter, echo_floor,  # noqa: E402
-                          fallbacks, HEADER, hold_wake_latency, ratios, read_summary, RingTap,
-                          row, start_simulator)
+                          fallbacks, HEADER, hold_wake_latency, place_simulator, ratios,
+                          read_summary, RingTap, row, SIMULATOR_NICE, start_simulator)
 from lwr4_fri_bridge.loop.client import LoopClient  # noqa: E402
 from lwr4_fri_bridge.loop.config import LoopConfig  # noqa: E402
 from lwr4_fri_bridge.loop.messages import LoopState  # noqa: E402
@@ -376,6 +376,9 @@ def main() -> None:
                         help='nice value of the loop process without SCHED_FIFO')
     parser.add_argument('--publish-period-s', type=float, default=PUBLISH_PERIOD_S,
                         help="the node's publish_period_s")
+    parser.add_argument('--sim-on-loop-cpu', action='store_true',
+                        help="run the simulator on the loop's CPU above its priority "
+                        '(bench_common.place_simulator; default: anywhere at nice -10)')
     add_wake_latency_option(parser)
     args = parser.parse_args()
     chosen = [r for r in args.runs.split(',') if r]
@@ -391,8 +394,10 @@ def main() -> None:
         tmp = Path(name)
         plan = plan_loop_scheduling(args.loop_scheduling, realtime_priority=args.rt_priority,
                                     nice=args.nice)
-        print(f'loop scheduling: {plan.describe()}; the echo floors run the same way',
-              flush=True)
+        where = (place_simulator(plan) if args.sim_on_loop_cpu
+                 else f'simulator on any CPU at nice {SIMULATOR_NICE}')
+        print(f'loop scheduling: {plan.describe()}; the echo floors run the same way; '
+              f'{where}', flush=True)
         runs.update(echo_runs(args.seconds, tmp, [r for r in chosen if r.startswith('echo')],
                               plan))
         if 'alone' in chosen:

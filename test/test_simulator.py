@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import os
 import signal
 import socket
 import subprocess
@@ -522,6 +523,9 @@ def test_a_burst_of_stop_signals_ends_cleanly_with_summary_and_record(tmp_path):
     (['--duration-s', '-1'], '--duration-s'),
     (['--nice', '-21'], '--nice -21 is outside -20..19'),
     (['--realtime-priority', '100'], '--realtime-priority 100 is outside 0..99'),
+    (['--cpus', 'one'], '--cpus'),
+    (['--cpus', '-1'], '--cpus'),
+    (['--spin-us', '1001'], '--spin-us'),
 ])
 def test_invalid_arguments_exit_2_with_one_clear_line(args, message):
     """Bad options: exit code 2 and a single error line naming the problem."""
@@ -530,6 +534,25 @@ def test_invalid_arguments_exit_2_with_one_clear_line(args, message):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith('lwr4_fri_sim: error: ') and message in lines[0], lines[0]
+
+
+def test_cpus_and_spin_options_run_where_and_as_asked(tmp_path):
+    """--cpus pins the simulator (said on its first line); --spin-us 0 still keeps time."""
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(('127.0.0.1', 0))
+    cpu = max(os.sched_getaffinity(0))
+    try:
+        result = subprocess.run(SIM + [
+            '--remote', f'127.0.0.1:{sink.getsockname()[1]}', '--cycle-ms', '10',
+            '--duration-s', '0.3', '--cpus', str(cpu), '--spin-us', '0',
+            '--summary', str(tmp_path / 's.json')], capture_output=True, text=True, timeout=60)
+    finally:
+        sink.close()
+    assert result.returncode == 0, result.stderr
+    assert f', CPU {cpu}, ' in result.stderr.splitlines()[0], result.stderr
+    summary = json.loads((tmp_path / 's.json').read_text())
+    assert 25 <= summary['cycles_sent'] + summary['loop']['overruns'] <= 33
+    assert summary['loop']['timer_slack_ns'] == 1000
 
 
 def test_the_sim_module_constant_runs_the_simulator():

@@ -19,7 +19,7 @@ import signal
 import sys
 from typing import Callable
 
-from lwr4_fri_bridge.realtime import raise_priority
+from lwr4_fri_bridge.realtime import pin_to_cpus, raise_priority
 from lwr4_fri_bridge.sim.config import (DEFAULT_INITIAL_JOINTS_DEG, MAX_CYCLE_MS, MIN_CYCLE_MS,
                                         parse_host_port, SimulatorConfig)
 from lwr4_fri_bridge.sim.faults import FaultConfig
@@ -84,6 +84,16 @@ def _typed(parse: Callable[[str], object]) -> Callable[[str], object]:
     return parsed
 
 
+def _cpus(text: str) -> tuple[int, ...]:
+    try:
+        cpus = tuple(sorted({int(part) for part in text.split(',')}))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a list of CPU numbers') from None
+    if not cpus or cpus[0] < 0:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a list of CPU numbers')
+    return cpus
+
+
 def _spin(text: str) -> int:
     value = _parsed(text, int, 'an integer')
     if not 0 <= value <= 1000:
@@ -108,12 +118,15 @@ def build_parser() -> argparse.ArgumentParser:
                    + ' '.join(f'{v:g}' for v in DEFAULT_INITIAL_JOINTS_DEG) + ')')
     p.add_argument('--realtime-priority', type=int, default=0, metavar='N',
                    help='SCHED_FIFO priority 1..99 when permitted, 0 for none (default 0: the '
-                   'simulator spins before each deadline, and a spinning real-time process '
-                   'starves the kernel threads that deliver loopback packets)')
+                   'simulator spins before each deadline, and a real-time process that spins '
+                   'long can starve the kernel threads that deliver loopback packets)')
     p.add_argument('--nice', type=int, default=0, metavar='N',
                    help='nice value -20..19 when --realtime-priority is 0 (default 0); the '
                    'benchmarks use -10 so that the planning they do beside the remote does not '
                    'delay the simulated controller')
+    p.add_argument('--cpus', type=_cpus, default=(), metavar='LIST',
+                   help='run on these CPUs only, e.g. 1 or 0,2 (default: any); see '
+                   'msg_docs/simulator.md, Timing')
     p.add_argument('--spin-us', type=_spin, default=SimulatorConfig.spin_us, metavar='US',
                    help='sleep until this long before each deadline, then poll the socket, us '
                    f'0..1000 (default {SimulatorConfig.spin_us}; 0: sleep only)')
@@ -213,9 +226,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f'--realtime-priority {args.realtime_priority} is outside 0..99')
     if not -20 <= args.nice <= 19:
         parser.error(f'--nice {args.nice} is outside -20..19')
+    where = pin_to_cpus(args.cpus)
     print(f'{_PROG}: KRC at {host}:{port} -> remote {config.remote[0]}:{config.remote[1]}, '
-          f'cycle {config.cycle_ms} ms, {raise_priority(args.realtime_priority, args.nice)}',
-          file=sys.stderr, flush=True)
+          f'cycle {config.cycle_ms} ms, {where}, '
+          f'{raise_priority(args.realtime_priority, args.nice)}', file=sys.stderr, flush=True)
     for signum in _STOP_SIGNALS:
         signal.signal(signum, lambda *_: sim.request_stop())  # sets a flag, nothing more
     try:

@@ -279,6 +279,39 @@ def test_an_armed_answer_goes_out_on_arrival_only_for_the_next_command_mode_meas
     assert endpoint.stats.sent == 5
 
 
+def test_an_armed_mirror_goes_out_on_arrival_with_the_bytes_answer_mirror_sends(endpoint, krc):
+    """arm_mirror: seq+1 outside command mode (or drives off) is mirrored as it arrives."""
+    cmd = (0.001, -0.002, 0.0003, -0.0004, 0.0005, -0.0006, 0.0007)  # plausible after zeros
+    offset = (0.0001, 0.0002, -0.0003, 0.0004, 0.0005, -0.0006, 0.0)
+    endpoint.set_krl_int(1, 7)
+    _exchange(endpoint, krc, 20)
+    for seq, fields in ((21, {'state': 1}), (22, {'state': 2, 'power': 0})):
+        endpoint.arm_mirror()
+        krc.send(seq, cmd_jnt_pos=cmd, cmd_jnt_pos_fri_offset=offset, **fields)
+        assert endpoint.recv(TIMEOUT_S).send_seq_count == seq
+        assert endpoint.answered_early and endpoint.answered_mirror
+        assert krc.sock.recv(4096) == endpoint.last_command_bytes()
+    # The bytes of the mirror answer, which the caller's answer then does not send again.
+    wire = p.decode_measurement(p.encode_measurement(
+        MeasurementPacket(cmd_jnt_pos=cmd, cmd_jnt_pos_fri_offset=offset)))
+    assert endpoint.last_command_bytes() == p.encode_command(p.CommandPacket(
+        send_seq_count=endpoint.own_seq_count, refl_seq_count=22,
+        krl_int=(7,) + (0,) * 15, jnt_pos=p.mirror_joint_position(wire)))
+    assert endpoint.answer_mirror() == p.mirror_joint_position(wire)
+    assert endpoint.stats.sent == 3
+    # Not mirrored early: command mode with drives on, a gap, non-finite joints.
+    for seq, fields in ((23, {'state': 2, 'power': p.POWER_ALL_ON}), (25, {'state': 1})):
+        endpoint.arm_mirror()
+        krc.send(seq, **fields)
+        assert endpoint.recv(TIMEOUT_S).send_seq_count == seq
+        assert not endpoint.answered_early
+        endpoint.answer((0.0,) * 7)
+        krc.answer()
+    endpoint.arm_mirror()
+    krc.send(26, state=1, cmd_jnt_pos=(float('nan'),) * 7)
+    assert endpoint.recv(0.2) is None and endpoint.stats.sent == 5
+
+
 def test_a_measurement_that_jumps_farther_than_the_arm_can_move_is_dropped():
     """A jump of the measured or commanded joints is implausible; the real packet is taken."""
     # A jump of 3 rad is plausible only after 0.77 s at the A1 speed limit.

@@ -34,20 +34,18 @@ they pack comes from :mod:`~lwr4_fri_bridge.fri.protocol` (its :class:`FieldSpan
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import enum
 import math
 import socket
 import time
 
 from lwr4_fri_bridge.errors import EndpointError, ProtocolError
 from lwr4_fri_bridge.fri import protocol
-from lwr4_fri_bridge.fri.protocol import MeasurementPacket, RejectReason, seq_next, seq_step
+from lwr4_fri_bridge.fri.protocol import MeasurementPacket, RejectReason, seq_next
+from lwr4_fri_bridge.fri.sequence import SeqEvent, SequenceTracker
 from lwr4_fri_bridge.robot_types import FriState, LWR4_LIMITS
 
 DEFAULT_PORT = 49938
 _RX_BUFFER_SIZE = 4096
-_HALF_RANGE = protocol.SEQ_MODULO // 2
-_RESYNC_AFTER_STALE = 8
 
 # The fast path's codecs, bound once (the header is at offset 0 of both datagrams).
 _pack_header = protocol.HEADER_STRUCT_LE.pack_into
@@ -58,80 +56,16 @@ _STATE_OFFSET = protocol.MSR_STATE.offset
 _unpack_state = protocol.MSR_STATE.codec.unpack_from
 _POWER_OFFSET = protocol.MSR_POWER.offset
 _unpack_power = protocol.MSR_POWER.codec.unpack_from
+# The measurement's msrJntPos and its KRC command (cmdJntPos, cmdJntPosFriOffset), for the
+# mirror answer on arrival (the same floats decode_measurement gives).
+_MSR_JNT = protocol.field_span(protocol.MSR_FIELDS, 'data.msrJntPos')
+_KRC_CMD = protocol.field_span(protocol.MSR_FIELDS, 'data.cmdJntPos', 'data.cmdJntPosFriOffset')
 #: A measurement may lie this many times farther from the previous one than the joint speed
 #: limits allow in the time between them (arrival jitter, the KRC's own extrapolation).
 PLAUSIBLE_SPEED_MARGIN = 2.0
 #: ... plus this much on every joint, rad (float32 rounding, sensor noise).
 PLAUSIBLE_TOLERANCE_RAD = 1e-3
 _V_MAX = LWR4_LIMITS.velocity
-
-
-class SeqEvent(enum.Enum):
-    """How a measurement's ``sendSeqCount`` relates to the previous accepted one."""
-
-    FIRST = 'first'
-    IN_ORDER = 'in order'
-    GAP = 'gap'
-    DUPLICATE = 'duplicate'
-    STALE = 'out of order'
-    RESYNC = 'resynchronised'
-
-
-class SequenceTracker:
-    """
-    Classify the KRC's uint16 counter: in order, gaps (lost), duplicates, stale.
-
-    A forward step of 1..32767 (modulo 65536) is new data, ``step - 1`` of it lost; a
-    step of 0 is a duplicate; anything else is an older packet arriving late. After
-    ``resync_after`` stale packets in a row, or at once after a silence, the tracker
-    assumes the KRC restarted its counter and follows the new one.
-
-    :meth:`classify` is :meth:`peek` followed by :meth:`commit`; the endpoint peeks, checks
-    the measurement and commits only what it accepts.
-    """
-
-    def __init__(self, resync_after: int = _RESYNC_AFTER_STALE) -> None:
-        """Start with no counter seen."""
-        self._last: int | None = None
-        self._stale_run = 0
-        self._resync_after = resync_after
-
-    def reset(self) -> None:
-        """Forget the last counter (the next packet is FIRST)."""
-        self._last = None
-        self._stale_run = 0
-
-    def classify(self, seq: int, *, after_silence: bool = False) -> tuple[SeqEvent, int]:
-        """
-        Classify one counter value and advance on new data.
-
-        :param seq: the measurement's ``sendSeqCount``
-        :param after_silence: the KRC was silent before this one (a restart is likely)
-        :return: the event and the number of measurements lost before this one
-        """
-        event, lost = self.peek(seq, after_silence=after_silence)
-        self.commit(seq, event)
-        return event, lost
-
-    def peek(self, seq: int, *, after_silence: bool = False) -> tuple[SeqEvent, int]:
-        """Return what :meth:`classify` would, without changing the tracker."""
-        last = self._last
-        if last is None:
-            return SeqEvent.FIRST, 0
-        step = seq_step(seq, last)
-        if 0 < step < _HALF_RANGE:
-            return (SeqEvent.IN_ORDER, 0) if step == 1 else (SeqEvent.GAP, step - 1)
-        if after_silence or (step and self._stale_run + 1 >= self._resync_after):
-            return SeqEvent.RESYNC, 0
-        return (SeqEvent.DUPLICATE if step == 0 else SeqEvent.STALE), 0
-
-    def commit(self, seq: int, event: SeqEvent) -> None:
-        """Take ``seq``, classified as ``event`` by :meth:`peek`, as received."""
-        if event is SeqEvent.STALE:
-            self._stale_run += 1
-        elif event is not SeqEvent.DUPLICATE:
-            self._last = seq
-            self._stale_run = 0
 
 
 @dataclass
@@ -204,9 +138,12 @@ class FriEndpoint:
         self.last_event = SeqEvent.FIRST
         #: True if the last accepted measurement was answered on arrival by the armed command.
         self.answered_early = False
-        #: ``time.perf_counter_ns()`` right after the last early answer was sent.
+        #: ``time.perf_counter_ns()`` right after the last answer was sent (early or not).
         self.last_answer_ns = 0
+        #: True if that early answer was the mirror (:meth:`arm_mirror`), not an armed command.
+        self.answered_mirror = False
         self._armed_for: int | None = None
+        self._armed_mirror = False
 
     # -- properties ---------------------------------------------------------------
     @property
@@ -317,22 +254,50 @@ class FriEndpoint:
             return
         _pack_jnt_pos(self._tx, _JNT_POS_OFFSET, *jnt_pos)
         self._armed_for = seq_next(self._last_msr.send_seq_count)
+        self._armed_mirror = False
+
+    def arm_mirror(self) -> None:
+        """
+        Answer the next measurement the moment it arrives with its own KRC command.
+
+        The mirror rule (:meth:`answer_mirror`), for a measurement that must be mirrored
+        (not command mode, or drives off), the next in order from the same KRC, with finite
+        joint values; otherwise nothing is sent early and the caller answers as usual. The
+        KRL user data are those set now. Used up by the next measurement, like
+        :meth:`arm_answer` (which replaces it, and which it replaces).
+        """
+        if self._last_msr is None:
+            return
+        self._armed_for = seq_next(self._last_msr.send_seq_count)
+        self._armed_mirror = True
 
     def disarm(self) -> None:
         """Drop a prepared answer."""
         self._armed_for = None
+        self._armed_mirror = False
 
     def _answer_on_arrival(self, n: int, source: tuple[str, int]) -> bool:
-        """Send the armed command if this datagram is the measurement it was armed for."""
+        """Send the armed answer if this datagram is the measurement it was armed for."""
         armed_for, self._armed_for = self._armed_for, None
+        mirror, self._armed_mirror = self._armed_mirror, False
         rx = self._rx
         if n != protocol.MSR_SIZE or source != self._peer:
             return False
         seq, _, size, dgram_id = _unpack_header(rx)
-        if (seq != armed_for or size != protocol.MSR_SIZE
-                or dgram_id != protocol.DATAGRAM_ID_MSR
-                or _unpack_state(rx, _STATE_OFFSET)[0] != FriState.CMD
-                or not _unpack_power(rx, _POWER_OFFSET)[0]):
+        if seq != armed_for or size != protocol.MSR_SIZE or dgram_id != protocol.DATAGRAM_ID_MSR:
+            return False
+        commanded = (_unpack_state(rx, _STATE_OFFSET)[0] == FriState.CMD
+                     and _unpack_power(rx, _POWER_OFFSET)[0])
+        if mirror:
+            if commanded:
+                return False
+            c = _KRC_CMD.codec.unpack_from(rx, _KRC_CMD.offset)
+            total = sum(c) + sum(_MSR_JNT.codec.unpack_from(rx, _MSR_JNT.offset))
+            if total - total != 0.0:
+                return False  # non-finite: the decoder rejects it, nothing is answered
+            _pack_jnt_pos(self._tx, _JNT_POS_OFFSET, c[0] + c[7], c[1] + c[8], c[2] + c[9],
+                          c[3] + c[10], c[4] + c[11], c[5] + c[12], c[6] + c[13])
+        elif not commanded:
             return False
         own = seq_next(self._own_seq)
         _pack_header(self._tx, 0, own, seq, protocol.CMD_SIZE, protocol.DATAGRAM_ID_CMD)
@@ -343,6 +308,7 @@ class FriEndpoint:
         self._own_seq = own
         self.stats.sent += 1
         self.last_answer_ns = time.perf_counter_ns()
+        self.answered_mirror = mirror
         return True
 
     def _accept(self, n: int, source: tuple[str, int]) -> MeasurementPacket | None:
@@ -396,6 +362,9 @@ class FriEndpoint:
         """
         Answer the last accepted measurement with a joint position command.
 
+        The mirror that :meth:`arm_mirror` already sent as that measurement arrived is not
+        sent a second time.
+
         :param jnt_pos: seven joint angles, rad, FRI order
         :raises ValueError: not seven finite values (nothing is sent)
         :raises EndpointError: no measurement was received yet, or sending failed
@@ -407,6 +376,9 @@ class FriEndpoint:
         msr = self._last_msr
         if msr is None or self._peer is None:
             raise EndpointError('no measurement received yet: nothing to answer')
+        if self.answered_early and self.answered_mirror and (
+                tuple(jnt_pos) == protocol.mirror_joint_position(msr)):
+            return  # already sent as it arrived (arm_mirror): not twice
         seq = seq_next(self._own_seq)
         tx = self._tx
         _pack_header(tx, 0, seq, msr.send_seq_count, protocol.CMD_SIZE, protocol.DATAGRAM_ID_CMD)
@@ -417,6 +389,7 @@ class FriEndpoint:
             raise EndpointError(f'sending to the KRC at {self._peer} failed: {err}') from err
         self._own_seq = seq
         self.stats.sent += 1
+        self.last_answer_ns = time.perf_counter_ns()
 
     def answer_mirror(self) -> tuple[float, ...]:
         """

@@ -42,8 +42,10 @@ class LoopConfig:
         the idle states alone; without the permission nothing changes
     :param early_answer: in command mode, compute the next command right after an answer
         and let the endpoint send it the moment the next measurement arrives (if that one is
-        in order, in command mode, drives on; otherwise the cycle runs as usual). Requests
-        then take effect one cycle later; the stream is the same.
+        in order, in command mode, drives on; otherwise the cycle runs as usual); outside
+        it (monitor, requesting, faulted) let the endpoint mirror the next measurement as it
+        arrives (if in order and to be mirrored). Requests then take effect one cycle later;
+        the stream is the same.
     :param manage_gc: take the cyclic garbage collector out of the cycle: automatic
         collection off, the young generation collected right after an answer every
         :data:`~lwr4_fri_bridge.loop.control.GC_YOUNG_EVERY` cycles, full collections only

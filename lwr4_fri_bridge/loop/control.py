@@ -197,14 +197,16 @@ class ControlLoop:
             if self._inbox:
                 self._drain_inbox()
             q = self._decide(msr, steps, armed)
-            endpoint.answer(q)
-            sent_ns = time.perf_counter_ns()
+            endpoint.answer(q)  # not sent again if the endpoint mirrored it on arrival
+            sent_ns = endpoint.last_answer_ns
             self._q_sent = q
         # The snapshot of what was sent goes out before the goal updates that step made.
         self._publish(msr, rx_ns, sent_ns)
         self._goals.flush()
         if self.config.early_answer and self._state is LoopState.COMMAND:
             self._prepare_next()
+        elif self.config.early_answer and not self._modes.mirrors_fields:
+            self._endpoint.arm_mirror()  # monitor, requesting, faulted: mirrored on arrival
         if self.config.manage_gc:
             self._collect_garbage()
 

@@ -386,6 +386,11 @@ class ModeManager:
                 'cart_damping': swap_rotation(sent.cart_damping) if cart else _ZERO6,
                 'add_jnt_trq': sent.add_jnt_trq, 'add_tcp_ft': swap_rotation(sent.add_tcp_ft)}
 
+    @property
+    def mirrors_fields(self) -> bool:
+        """Return True while mirroring also sends the KRC's Cartesian command (not early)."""
+        return self._uses_fields()
+
     # -- helpers -------------------------------------------------------------------------
     def _uses_fields(self) -> bool:
         return self.mode is not ControlMode.POSITION or self.switching

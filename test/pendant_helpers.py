@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import math
 import os
+from pathlib import Path
 import shlex
 import subprocess
 import sys
@@ -155,6 +156,13 @@ class TmuxPendant:
     def keys(self, *keys: str) -> None:
         """Type each of ``keys`` (tmux's names: ``Space``, ``Escape``, ``C-c``, ``Enter``)."""
         self._tmux('send-keys', '-t', 'pendant', '--', *keys)
+
+    def pendant_pid(self) -> int | None:
+        """Return the pid of the pendant process in the pane (None once it has ended)."""
+        shell = self._tmux('list-panes', '-t', 'pendant', '-F', '#{pane_pid}').split()[0]
+        children = Path(f'/proc/{shell}/task/{shell}/children')
+        pids = children.read_text().split() if children.exists() else []
+        return int(pids[0]) if pids else None
 
     def close(self) -> None:
         """End the tmux server and everything in it."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from pathlib import Path
 import subprocess
 import sys
 
@@ -357,6 +358,30 @@ def test_in_a_real_terminal_keys_move_the_arm_and_ctrl_c_stops_it(bridge):
             term.close()
         await asyncio.to_thread(bridge.pendant.set_parameter, 'speed_override', 1.0)
     asyncio.run(body())
+
+
+def test_a_closed_terminal_ends_the_pendant(bridge):
+    """The terminal goes away under the pendant (tmux killed): the pendant process ends."""
+    async def body():
+        term = TmuxPendant()
+        try:
+            assert await wait_for(lambda: 'answers' in term.screen(), 60.0), term.screen()
+            pid = term.pendant_pid()
+            assert pid is not None
+        finally:
+            term.close()
+        assert await wait_for(lambda: not _alive(pid), 15.0), \
+            f'lwr4_pendant {pid} still runs after its terminal closed'
+    asyncio.run(body())
+
+
+def _alive(pid: int) -> bool:
+    """Return True while process ``pid`` runs (a zombie has ended)."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return False
+    return stat.rsplit(')', 1)[1].split()[0] != 'Z'
 
 
 def test_the_pendant_drives_a_node_in_another_namespace():

@@ -15,8 +15,10 @@ Leaving it (ctrl+c, ctrl+q, SIGTERM, a closed terminal) stops any motion it star
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
+import threading
 
 from lwr4_fri_bridge.ros.move_cli import MoveError
 from lwr4_fri_bridge.ros.pendant.jog_hold import FIRST_HOLD_S, JogHold
@@ -63,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         app = PendantApp(client, args.jog_speed / 100.0,
                          JogHold(first_hold_s=args.repeat_delay), args.waypoints)
         for sig in (signal.SIGTERM, signal.SIGHUP):
-            signal.signal(sig, lambda *_: app.exit())
+            signal.signal(sig, lambda signum, _frame: _leave(app, client, signum))
         app.run()
         return 0
     except KeyboardInterrupt:
@@ -72,6 +74,26 @@ def main(argv: list[str] | None = None) -> int:
         stop_if_ours(client)
         client.close()
         rclpy.try_shutdown()
+
+
+#: How long the pendant may take to close after SIGTERM or SIGHUP before it is ended, s.
+LEAVE_WITHIN_S = 8.0
+
+
+def _leave(app, client, signum: int) -> None:
+    """
+    Close the App on SIGTERM or SIGHUP, and make sure the process ends even if it cannot.
+
+    A terminal that went away can leave the App unable to finish its own exit; after
+    :data:`LEAVE_WITHIN_S` a watchdog stops what the pendant started and ends the process.
+    """
+    def _end() -> None:
+        stop_if_ours(client)
+        os._exit(128 + signum)
+    watchdog = threading.Timer(LEAVE_WITHIN_S, _end)
+    watchdog.daemon = True
+    watchdog.start()
+    app.exit()
 
 
 def stop_if_ours(client) -> None:

@@ -475,10 +475,12 @@ def test_status_and_diagnostics_go_on_while_the_krc_is_silent(tmp_path):
         future = client.call_async(Trigger.Request())
         waiting = []  # (motion_status, /diagnostics received) after the KRC went silent
 
-        def seen() -> bool:
+        def seen() -> bool:  # the stop answered, 2 diagnostics since, the KRC seen gone
             waiting.append((dict(b.status), own_diagnostics()[before:]))
-            return future.done() and len(waiting[-1][1]) >= 2
-        assert b.spin_until(seen, 20.0), 'stop did not answer or no /diagnostics came'
+            return (future.done() and len(waiting[-1][1]) >= 2
+                    and waiting[-1][0].get('state') == 'WAITING')
+        assert b.spin_until(seen, 20.0), ('stop did not answer, no /diagnostics came or '
+                                          f'motion_status never said WAITING: {waiting[-1]}')
         result = future.result()
         assert result.success and 'not moving' in result.message, result.message
         reported = [s for s, _ in waiting if s.get('last_goal_stamp_ns') == str(stamp)]

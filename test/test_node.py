@@ -475,10 +475,11 @@ def test_status_and_diagnostics_go_on_while_the_krc_is_silent(tmp_path):
         future = client.call_async(Trigger.Request())
         waiting = []  # (motion_status, /diagnostics received) after the KRC went silent
 
-        def seen() -> bool:  # the stop answered, 2 diagnostics since, the KRC seen gone
+        def seen() -> bool:  # the stop answered, and the KRC seen gone on both topics
             waiting.append((dict(b.status), own_diagnostics()[before:]))
-            return (future.done() and len(waiting[-1][1]) >= 2
-                    and waiting[-1][0].get('state') == 'WAITING')
+            diagnostics = waiting[-1][1]
+            return (future.done() and waiting[-1][0].get('state') == 'WAITING'
+                    and bool(diagnostics) and diagnostics[-1].level == DiagnosticStatus.ERROR)
         assert b.spin_until(seen, 20.0), ('stop did not answer, no /diagnostics came or '
                                           f'motion_status never said WAITING: {waiting[-1]}')
         result = future.result()

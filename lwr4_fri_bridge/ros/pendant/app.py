@@ -13,6 +13,7 @@ a :class:`~lwr4_fri_bridge.ros.pendant.jogger.Jogger`, the text pure functions o
 from __future__ import annotations
 
 from dataclasses import replace
+import threading
 import time
 from typing import Hashable
 
@@ -83,6 +84,9 @@ class PendantApp(App):
         self.jogger = Jogger(self._send_jog, hold)
         self._step_hold = JogHold(first_hold_s=self.jogger.hold.first_hold_s, learn=False)
         self._step_target: tuple[int, list[float]] | None = None  # (stamp, joints)
+        # The override asked for last (None: the node's); the lock sends the newest, one by one.
+        self._override_wanted: float | None = None
+        self._override_lock = threading.Lock()
 
     # -- layout ------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -303,9 +307,20 @@ class PendantApp(App):
         self._change_override(0.1)
 
     def _change_override(self, delta: float) -> None:
-        current = self.client.override() or 1.0
-        value = min(1.0, max(0.01, round(current + delta, 2)))
-        self.run_worker(lambda: self._set_parameter('speed_override', value), thread=True)
+        """Step from the value asked for last until the node reports it, then from the node's."""
+        reported = self.client.override()
+        wanted = self._override_wanted
+        if wanted is None or (reported is not None and abs(reported - wanted) < 1e-9):
+            wanted = reported or 1.0
+        self._override_wanted = min(1.0, max(0.01, round(wanted + delta, 2)))
+        self.run_worker(self._send_override, thread=True)
+
+    def _send_override(self) -> None:
+        """Set the node's override to the newest value asked for (worker thread)."""
+        with self._override_lock:
+            value = self._override_wanted
+            if value is not None and not self._set_parameter('speed_override', value):
+                self._override_wanted = None
 
     def action_next_tool(self) -> None:
         """Make the next tool of the node's ``tool_names`` active."""

@@ -10,15 +10,23 @@ import signal
 import time
 
 
+def _state(stat: Path) -> str | None:
+    """Return the scheduler state letter in a ``/proc/.../stat`` file (None once it is gone)."""
+    try:
+        return stat.read_text().rsplit(')', 1)[1].split()[0]
+    except (OSError, IndexError):
+        return None
+
+
 def _task_states(pid: int) -> list[str]:
     """Return the scheduler state letter of every thread of ``pid`` (empty once it is gone)."""
-    states = []
-    for stat in Path(f'/proc/{pid}/task').glob('*/stat'):
-        try:
-            states.append(stat.read_text().rsplit(')', 1)[1].split()[0])
-        except (OSError, IndexError):
-            continue  # a thread that just ended
-    return states
+    states = (_state(stat) for stat in Path(f'/proc/{pid}/task').glob('*/stat'))
+    return [s for s in states if s is not None]  # None: a thread that just ended
+
+
+def running(pid: int) -> bool:
+    """Return True while process ``pid`` exists and has not ended (a zombie has)."""
+    return _state(Path(f'/proc/{pid}/stat')) not in (None, 'Z')
 
 
 def pause(pid: int, timeout_s: float = 10.0) -> None:

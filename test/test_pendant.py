@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-from pathlib import Path
 import subprocess
 import sys
 
@@ -22,6 +21,7 @@ from lwr4_fri_bridge.ros.pendant.cli import stop_if_ours
 from lwr4_fri_bridge.ros.pendant.goals import kuka_distance
 from pendant_helpers import (at_rest, degrees, goal_done, hold_key, LINK_FAILURES,
                              PendantSide, press, TmuxPendant, wait_for)
+from process_helpers import running
 import pytest
 from test_node import Bridge
 from textual.widgets import Input, Static
@@ -370,18 +370,9 @@ def test_a_closed_terminal_ends_the_pendant(bridge):
             assert pid is not None
         finally:
             term.close()
-        assert await wait_for(lambda: not _alive(pid), 15.0), \
+        assert await wait_for(lambda: not running(pid), 15.0), \
             f'lwr4_pendant {pid} still runs after its terminal closed'
     asyncio.run(body())
-
-
-def _alive(pid: int) -> bool:
-    """Return True while process ``pid`` runs (a zombie has ended)."""
-    try:
-        stat = Path(f'/proc/{pid}/stat').read_text()
-    except OSError:
-        return False
-    return stat.rsplit(')', 1)[1].split()[0] != 'Z'
 
 
 def test_the_pendant_drives_a_node_in_another_namespace():

@@ -19,6 +19,7 @@ from lwr4_fri_bridge.motion import (cartesian_step, cartesian_step_path, Cartesi
                                     JointStream, LinearMotion, LinearPath, MotionLimits,
                                     MotionState, plan_linear, plan_linear_path, Setpoint,
                                     StopMotion, stream_violations)
+from lwr4_fri_bridge.motion.trajectory import plan_trajectory
 from lwr4_fri_bridge.motion.transforms import matrix_rotvec, rotvec_matrix
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS, N_JOINTS
 import numpy as np
@@ -638,3 +639,17 @@ def test_lin_path_is_plain_data_and_plays_the_same_after_pickling():
     moved = [q + 1e-3 for q in Q0]
     with pytest.raises(MotionError, match='LIN was planned from a position the arm has left'):
         LinearMotion(copy, DT).start(Setpoint.at_rest(moved))
+
+
+def test_trajectory_meets_given_waypoint_velocities_and_accelerations():
+    """plan_trajectory with velocities and accelerations meets all three at a waypoint."""
+    q0 = np.array([0.0, 0.5, 0.0, -1.0, 0.0, 0.6, 0.0])
+    v1, a1 = (0.05,) * N_JOINTS, (0.1,) * N_JOINTS
+    rest = (0.0,) * N_JOINTS
+    plan = plan_trajectory(q0, [(tuple(q0 + 0.1), 2.0), (tuple(q0 + 0.2), 4.0)],
+                           MotionLimits.default(), velocities=[v1, rest],
+                           accelerations=[a1, rest])
+    at = plan.sample(2.0)
+    np.testing.assert_allclose(at.q, q0 + 0.1, atol=1e-12)
+    np.testing.assert_allclose(at.v, v1, atol=1e-12)
+    np.testing.assert_allclose(at.a, a1, atol=1e-12)

@@ -236,18 +236,20 @@ class LoopClient:
                         for k in range(PATH_SAMPLES)]
 
     def move_trajectory(self, points: list[tuple[tuple[float, ...], float]],
-                        velocities: list[tuple[float, ...]] | None = None) -> MotionHandle:
+                        velocities: list[tuple[float, ...]] | None = None,
+                        accelerations: list[tuple[float, ...]] | None = None) -> MotionHandle:
         """
         Execute a joint trajectory through timed waypoints from the current position.
 
         :param points: ``(positions rad, time_from_start s)`` per waypoint, FRI order
         :param velocities: optional waypoint velocities, rad/s
+        :param accelerations: optional waypoint accelerations, rad/s^2 (with ``velocities``)
         :raises MotionError: refused (the reason names segment, joint and time needed)
         :raises JointLimitError: a waypoint outside the joint range
         """
         self._at_rest('a trajectory')
         plan = plan_trajectory(self._seed(), points, self._limits, override=self._override,
-                               velocities=velocities)
+                               velocities=velocities, accelerations=accelerations)
         return self._post(RequestKind.MOVE_TRAJECTORY, plan)
 
     def stream_joints(self, q: object) -> MotionHandle:

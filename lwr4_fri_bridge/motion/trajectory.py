@@ -6,8 +6,8 @@ Joint trajectories through timed waypoints (``trajectory_msgs/JointTrajectory``)
 :func:`plan_trajectory` joins the waypoints with quintic Hermite segments: positions as
 given, velocities as given or, when the message has none, the mean of the neighbouring
 slopes (zero where the slope changes sign, so the path does not overshoot a waypoint),
-zero acceleration at every waypoint and zero velocity at both ends. The result is
-continuous in position, velocity and acceleration, with bounded jerk, and meets every
+accelerations as given or zero, and zero velocity and acceleration at both ends. The
+result is continuous in position, velocity and acceleration, with bounded jerk, and meets every
 waypoint at its ``time_from_start`` stretched by ``1 / override``. The whole trajectory is
 checked against the joint position, velocity, acceleration and jerk limits before
 anything moves; a trajectory that breaks one is refused with the segment, the joint and
@@ -81,13 +81,14 @@ def _evaluate(segment: tuple[tuple[float, ...], ...], tau: float) -> Setpoint:
     return Setpoint(q, v, a)
 
 
-def _quintic(q0: float, v0: float, q1: float, v1: float, h: float) -> tuple[float, ...]:
-    """Coefficients of the quintic with the given end positions/velocities, zero accelerations."""
+def _quintic(q0: float, v0: float, a0: float, q1: float, v1: float, a1: float,
+             h: float) -> tuple[float, ...]:
+    """Coefficients of the quintic with the given end positions, velocities, accelerations."""
     d = q1 - q0
-    c3 = (10 * d - (6 * v0 + 4 * v1) * h) / h ** 3
-    c4 = (-15 * d + (8 * v0 + 7 * v1) * h) / h ** 4
-    c5 = (6 * d - 3 * (v0 + v1) * h) / h ** 5
-    return (q0, v0, 0.0, c3, c4, c5)
+    c3 = (20 * d - (12 * v0 + 8 * v1) * h - (3 * a0 - a1) * h * h) / (2 * h ** 3)
+    c4 = (-30 * d + (16 * v0 + 14 * v1) * h + (3 * a0 - 2 * a1) * h * h) / (2 * h ** 4)
+    c5 = (12 * d - 6 * (v0 + v1) * h - (a0 - a1) * h * h) / (2 * h ** 5)
+    return (q0, v0, 0.5 * a0, c3, c4, c5)
 
 
 def _knot_velocities(q: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -103,7 +104,8 @@ def _knot_velocities(q: np.ndarray, t: np.ndarray) -> np.ndarray:
 def plan_trajectory(q_start: Sequence[float],
                     points: Sequence[tuple[Sequence[float], float]],
                     limits: MotionLimits, *, override: float = 1.0,
-                    velocities: Sequence[Sequence[float]] | None = None) -> TrajectoryPlan:
+                    velocities: Sequence[Sequence[float]] | None = None,
+                    accelerations: Sequence[Sequence[float]] | None = None) -> TrajectoryPlan:
     """
     Plan and validate a trajectory from ``q_start`` through timed waypoints.
 
@@ -112,6 +114,8 @@ def plan_trajectory(q_start: Sequence[float],
     :param limits: joint limits to respect
     :param override: speed override 0.01..1 (stretches the times by ``1 / override``)
     :param velocities: optional waypoint velocities, rad/s (as in the message)
+    :param accelerations: optional waypoint accelerations, rad/s^2 (as in the message; used
+        only with ``velocities``)
     :raises MotionError: empty, unordered times, a first point away from the arm, or a
         limit the timing would break (the message names segment, joint and needed time)
     :raises JointLimitError: a waypoint outside the joint limits
@@ -130,6 +134,7 @@ def plan_trajectory(q_start: Sequence[float],
     for k, q in enumerate(qs):
         check_within(q, limits.lower, limits.upper, f'trajectory point {k}')
     vel = None if velocities is None else np.array(velocities, dtype=float)
+    acc = None if accelerations is None or vel is None else np.array(accelerations, dtype=float)
     if ts[0] == 0.0:
         gap = np.abs(qs[0] - q0)
         if gap.max() > START_TOLERANCE_RAD:
@@ -139,18 +144,25 @@ def plan_trajectory(q_start: Sequence[float],
                               'it a time_from_start > 0 or start at the current position')
         qs, ts = qs[1:], ts[1:]
         vel = None if vel is None else vel[1:]
+        acc = None if acc is None else acc[1:]
     if len(ts) == 0:
         raise MotionError('the trajectory only holds the current position')
     knots_q = np.vstack([q0, qs])
     knots_t = np.concatenate([[0.0], ts]) / override
     knots_v = _knot_velocities(knots_q, knots_t)
+    knots_a = np.zeros_like(knots_q)
     if vel is not None and len(vel) == len(qs):
         knots_v[1:-1] = vel[:-1] * override
+        if acc is not None and len(acc) == len(qs):
+            knots_a[1:-1] = acc[:-1] * override ** 2
+    if not (np.all(np.isfinite(knots_v)) and np.all(np.isfinite(knots_a))):
+        raise MotionError('trajectory velocities and accelerations must be finite')
     segments = []
     for k in range(len(knots_t) - 1):
         h = knots_t[k + 1] - knots_t[k]
-        segments.append(tuple(_quintic(knots_q[k, i], knots_v[k, i], knots_q[k + 1, i],
-                                       knots_v[k + 1, i], h) for i in range(N_JOINTS)))
+        segments.append(tuple(_quintic(knots_q[k, i], knots_v[k, i], knots_a[k, i],
+                                       knots_q[k + 1, i], knots_v[k + 1, i], knots_a[k + 1, i],
+                                       h) for i in range(N_JOINTS)))
     plan = TrajectoryPlan(tuple(float(x) for x in q0), tuple(float(x) for x in knots_t[1:]),
                           tuple(segments))
     _check_limits(plan, limits, override)

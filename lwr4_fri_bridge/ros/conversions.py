@@ -104,3 +104,28 @@ def new_joint_state(joint_names: Sequence[str]) -> JointState:
     msg = JointState()
     msg.name = list(joint_names)
     return msg
+
+
+def trajectory_from_msg(msg, joint_names: Sequence[str]
+                        ) -> tuple[list, list | None, list | None]:
+    """
+    Return the points of a ``trajectory_msgs/JointTrajectory`` in FRI order, for the loop.
+
+    :returns: ``(points, velocities, accelerations)``: ``(positions rad, time_from_start s)``
+        per point; the velocities (rad/s) if every point has them, else None; the
+        accelerations (rad/s^2) if every point has velocities and accelerations, else None
+    :raises ValueError: a point's field of the wrong size, unknown names, non-finite values
+    """
+    names = list(msg.joint_names)
+    points = [(joint_vector_from_msg(pt.positions, names, joint_names, f'points[{i}].positions'),
+               ns_from_time(pt.time_from_start) * 1e-9) for i, pt in enumerate(msg.points)]
+    derived = []
+    for field in ('velocities', 'accelerations'):
+        if not msg.points or not all(len(getattr(pt, field)) for pt in msg.points):
+            derived.append(None)
+            continue
+        derived.append([joint_vector_from_msg(getattr(pt, field), names, joint_names,
+                                              f'points[{i}].{field}')
+                        for i, pt in enumerate(msg.points)])
+    velocities, accelerations = derived
+    return points, velocities, accelerations if velocities is not None else None

@@ -39,7 +39,8 @@ from lwr4_fri_bridge.loop.ring import StateRing
 from lwr4_fri_bridge.realtime import keep_threads_on
 from lwr4_fri_bridge.ros.compliance import CompliancePort
 from lwr4_fri_bridge.ros.conversions import (joint_vector_from_msg, matrix_from_pose,
-                                             ns_from_time, pose_stamped, time_from_ns)
+                                             ns_from_time, pose_stamped, time_from_ns,
+                                             trajectory_from_msg)
 from lwr4_fri_bridge.ros.cycle_publisher import CyclePublisher
 from lwr4_fri_bridge.ros.cycle_topics import (CYCLE_TOPICS, CycleSerializer, JOINT_STATE,
                                               POSE_STAMPED, ring_metadata, WRENCH_STAMPED)
@@ -254,12 +255,8 @@ class BridgeNode(Node):
         stamp = ns_from_time(msg.header.stamp)
 
         def action():
-            names = list(msg.joint_names)
-            points = [(joint_vector_from_msg(pt.positions, names, self._joint_names,
-                                             f'points[{i}].positions'),
-                       ns_from_time(pt.time_from_start) * 1e-9)
-                      for i, pt in enumerate(msg.points)]
-            return self._client.move_trajectory(points)
+            points, velocities, accelerations = trajectory_from_msg(msg, self._joint_names)
+            return self._client.move_trajectory(points, velocities, accelerations)
         self._guarded('joint_trajectory', stamp, action)
 
     def _on_cartesian_goal(self, msg: PoseStamped) -> None:

@@ -312,6 +312,11 @@ class LoopClient:
         self._tool = name
         return self._post(RequestKind.SET_TOOL, name)
 
+    @property
+    def limits(self) -> MotionLimits:
+        """Return the motion limits the next motion is planned with (:meth:`set_limits`)."""
+        return self._limits
+
     def set_limits(self, limits: MotionLimits) -> MotionHandle:
         """
         Use new motion limits from the next motion on (the running one keeps its own).

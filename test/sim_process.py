@@ -36,6 +36,11 @@ class SimProcess:
                                       text=True, bufsize=1)
         assert self._proc.stdout.readline().strip() == 'ready'
 
+    @property
+    def process(self) -> subprocess.Popen:
+        """Return the simulator's process."""
+        return self._proc
+
     def _ask(self, line: str) -> str:
         self._proc.stdin.write(line + '\n')
         self._proc.stdin.flush()

@@ -35,6 +35,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from sim_helpers import sim_command
+from sim_process import SimProcess
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -52,11 +53,13 @@ class Bridge:
     """The simulator and the bridge node as processes, plus a client node in this process."""
 
     def __init__(self, sim_args: tuple[str, ...] = (), namespace: str = '',
-                 node_log: Path | None = None) -> None:
+                 node_log: Path | None = None, pushable: bool = False) -> None:
         """
         Start both processes and the client; wait for the first joint_states.
 
         :param node_log: write the node's stderr (its log) to this file
+        :param pushable: run the simulator as a ``sim_process.SimProcess`` (``self.pusher``:
+            the test sets the external load when it wants; ``sim_args`` are not used)
         """
         port = free_port()
         env = dict(os.environ)
@@ -67,7 +70,11 @@ class Bridge:
             stderr=node_log.open('w') if node_log else None)
         bridge = f'{namespace}{BRIDGE}'
         self.bridge = bridge
-        self.sim = subprocess.Popen(sim_command(port, CYCLE_MS, *sim_args), env=env)
+        if pushable:
+            self.pusher = SimProcess(port, CYCLE_MS)
+            self.sim = self.pusher.process
+        else:
+            self.sim = subprocess.Popen(sim_command(port, CYCLE_MS, *sim_args), env=env)
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = Node('test_client', context=self.context)
@@ -181,7 +188,11 @@ class Bridge:
         """Stop everything; never raises."""
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-        stop_processes((self.node_proc, self.sim))
+        if hasattr(self, 'pusher'):
+            stop_processes((self.node_proc,))
+            self.pusher.stop()
+        else:
+            stop_processes((self.node_proc, self.sim))
 
 
 @pytest.fixture(scope='module')

@@ -141,7 +141,8 @@ class BridgeNode(Node):
         self._create_inputs()
         self._compliance = CompliancePort(self, self._client, self._guarded, self._base_frame,
                                           self._stream_group)
-        self._teach = TeachPort(self, self._client, self._guarded, self._goal_group)
+        self._teach = TeachPort(self, self._client, self._guarded, self._goal_group,
+                                self._ring.name)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._client.add_loop_listener(self.get_logger().error)
         placement = start.scheduling.describe()
@@ -381,10 +382,12 @@ class BridgeNode(Node):
         """
         Close down in order; never raises.
 
-        Hand the arm back (:meth:`release_arm`), finish a recording, stop publishing and
-        the loop, remove the state ring, then destroy the node.
+        Hand the arm back (:meth:`release_arm`), stop capturing a demonstration, finish a
+        recording, stop publishing and the loop, remove the state ring, then destroy the
+        node.
         """
         for what, close in (('the arm', self.release_arm),
+                            ('the demonstration', self._teach.close),
                             ('the recording', self._recording.stop),
                             ('the cycle publisher', self._publisher.close),
                             ('the control loop', self._client.close),

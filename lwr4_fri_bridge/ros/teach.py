@@ -9,6 +9,8 @@ waypoint (hand guide the arm there first, ``control_mode`` ``hand_guiding``);
 where the arm is (:func:`~lwr4_fri_bridge.loop.teach.timed_waypoints`), in the current mode
 (position or either impedance mode; hand guiding refuses it). The replay is the goal
 ``teach/replay`` on ``~/motion_status``; the response says whether it was accepted.
+A continuous demonstration has services of its own
+(:class:`~lwr4_fri_bridge.ros.demonstration.DemonstrationPort`, created here).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Callable
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.handles import MotionHandle
 from lwr4_fri_bridge.loop.teach import TeachBook, timed_waypoints
+from lwr4_fri_bridge.ros.demonstration import DemonstrationPort
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -34,9 +37,11 @@ class TeachPort:
     :param client: the control loop
     :param guarded: the node's ``_guarded`` (tracks the replay goal or refuses it)
     :param group: the callback group of the services
+    :param ring: the state ring's name (a demonstration is captured from it)
     """
 
-    def __init__(self, node: Node, client: LoopClient, guarded: Guarded, group) -> None:
+    def __init__(self, node: Node, client: LoopClient, guarded: Guarded, group,
+                 ring: str) -> None:
         """Create the services."""
         self._client = client
         self._guarded = guarded
@@ -44,6 +49,11 @@ class TeachPort:
         for name, callback in (('~/teach/record', self._record), ('~/teach/clear', self._clear),
                                ('~/teach/replay', self._replay)):
             node.create_service(Trigger, name, callback, callback_group=group)
+        self.demonstration = DemonstrationPort(node, client, guarded, group, ring)
+
+    def close(self) -> None:
+        """Stop capturing a demonstration; never raises."""
+        self.demonstration.close()
 
     def _record(self, request: Trigger.Request, response: Trigger.Response):
         snap = self._client.latest()

@@ -1,7 +1,7 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Continuous teach by demonstration through the real node and simulator.
+Continuous teach by demonstration through the real node, simulator and lwr4_record.
 
 The arm is hand guided by an external torque the test sets in the simulator
 (``sim_process.SimProcess``) while a demonstration is captured, then replayed elsewhere in
@@ -14,11 +14,18 @@ on has a demonstrated one within it, and the arm ends at rest within
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
-from test_node import Bridge
+from test_node import Bridge, NAMES
 
 #: The pushes of a demonstration, Nm: A1 and A3 (about 0.08 and 0.03 rad/s at full push).
 PUSH_NM = (2.0, 0.0, 0.0, -0.5, 0.0, 0.0, 0.0)
@@ -34,6 +41,9 @@ RAMP_STEP_RAD = 0.004
 PATH_TOLERANCE_RAD = 2e-3
 #: Where a replay ends at rest, against the last demonstrated sample, rad.
 END_TOLERANCE_RAD = 2e-4
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+RECORD = [sys.executable, '-m', 'lwr4_fri_bridge.ros.recorder']
+MOVE = [sys.executable, '-m', 'lwr4_fri_bridge.ros.move_cli']
 
 
 @pytest.fixture(scope='module')
@@ -184,3 +194,77 @@ def test_hand_guided_demonstration_is_replayed_in_position_and_joint_impedance(b
     assert not running.success and 'at rest' in running.message, running.message
     assert bridge.spin_until(lambda: bridge.status.get('motion') == 'IDLE', 60.0)
     _mode(bridge, 'position')
+
+
+def _bag_positions(path) -> np.ndarray:
+    with Reader(path) as reader:
+        conns = [c for c in reader.connections if c.topic == '/joint_states']
+        return np.array([TYPESTORE.deserialize_cdr(data, c.msgtype).position
+                         for c, _, data in reader.messages(connections=conns)])
+
+
+def _lwr4_move(bridge: Bridge, *args: str) -> subprocess.CompletedProcess:
+    """Run lwr4_move, spinning the test's client meanwhile (its joint_states go on)."""
+    proc = subprocess.Popen(MOVE + ['--bridge', bridge.bridge, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert bridge.spin_until(lambda: proc.poll() is not None, 180.0), 'lwr4_move hangs'
+    out, err = proc.communicate()
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def test_a_bag_of_lwr4_record_is_replayed_by_lwr4_move(bridge, tmp_path):
+    """lwr4_record while hand guided; lwr4_move replay-demonstration follows the bag."""
+    _mode(bridge, 'hand_guiding')
+    _at_rest(bridge)
+    bag = tmp_path / 'demo'
+    recorder = subprocess.Popen(RECORD + ['-o', str(bag), '--node', bridge.bridge],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = recorder.stdout.readline()
+        assert 'recording ring' in line, line + recorder.stderr.read()
+        _guide(bridge, torque=tuple(-t for t in PUSH_NM))
+    finally:
+        os.kill(recorder.pid, signal.SIGINT)
+        out, err = recorder.communicate(timeout=30)
+    assert recorder.returncode == 0, out + err
+    demo = _bag_positions(bag)
+    assert len(demo) > 100
+    _mode(bridge, 'position')
+    _move_away(bridge, demo[0])
+    before = bridge.status.get('last_goal_stamp_ns')
+    for args, why in ((['--topic', '/nope'], "no JointState topic '/nope'"),
+                      (['--start-s', '1e6'], 'a replay needs at least 2')):
+        result = _lwr4_move(bridge, 'replay-demonstration', str(bag), *args)
+        assert result.returncode == 2 and why in result.stderr, result
+    bridge.spin_for(0.3)
+    assert bridge.status.get('last_goal_stamp_ns') == before, 'something was sent'
+
+    def replay() -> None:
+        result = _lwr4_move(bridge, 'replay-demonstration', str(bag))
+        assert result.returncode == 0 and 'done' in result.stdout, result
+        assert 'knots' in result.stdout, result.stdout
+        print(result.stdout.splitlines()[0])
+    _replay_and_judge(bridge, demo, replay)
+
+
+def test_a_bag_out_of_the_joint_limits_is_refused_before_anything_is_sent(bridge, tmp_path):
+    """A1 at 3 rad (beyond 170 deg) in a bag: lwr4_move exits 2 naming it; nothing sent."""
+    msgtype = 'sensor_msgs/msg/JointState'
+    types = TYPESTORE.types
+    bag = tmp_path / 'far'
+    with Writer(bag, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection('/joint_states', msgtype, typestore=TYPESTORE)
+        for k in range(3):
+            q = np.array([3.0 if k == 2 else 0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0])
+            msg = types[msgtype](
+                header=types['std_msgs/msg/Header'](
+                    stamp=types['builtin_interfaces/msg/Time'](sec=k, nanosec=0),
+                    frame_id=''),
+                name=list(NAMES), position=q, velocity=np.zeros(0), effort=np.zeros(0))
+            writer.write(conn, k * 1_000_000_000, TYPESTORE.serialize_cdr(msg, msgtype))
+    bridge.spin_for(0.3)
+    before = bridge.status.get('last_goal_stamp_ns')
+    result = _lwr4_move(bridge, 'replay-demonstration', str(bag))
+    assert result.returncode == 2 and 'demonstration at 2.00 s' in result.stderr, result
+    bridge.spin_for(0.3)
+    assert bridge.status.get('last_goal_stamp_ns') == before, 'something was sent'

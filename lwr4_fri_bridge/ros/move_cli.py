@@ -10,6 +10,7 @@ Examples::
     lwr4_move joints 0 30 0 -60 0 60 0             # degrees (--rad for radians)
     lwr4_move stop
     lwr4_move mode joint_impedance                 # switch the control mode
+    lwr4_move replay-demonstration BAG --start-s 2 --end-s 30 --speed-scale 0.5
 
 It waits for the motion to end and prints the reached pose, or the reason in plain words;
 the exit code says how it ended (listed in ``--help`` and ``msg_docs/ros_interface.md``).
@@ -25,10 +26,14 @@ import math
 import sys
 import time
 
+from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix
+from lwr4_fri_bridge.loop.demonstration import demonstration_trajectory
 from lwr4_fri_bridge.loop.modes import ControlMode
+from lwr4_fri_bridge.motion import MotionLimits
 from lwr4_fri_bridge.ros.client_messages import (format_kuka, LATCHED, parameter_value,
                                                  pose_msg)
 from lwr4_fri_bridge.ros.conversions import matrix_from_pose, time_from_ns
@@ -41,6 +46,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 
 #: Exit codes, as ``lwr4_move --help`` and ``msg_docs/ros_interface.md`` list them.
@@ -69,6 +75,12 @@ class TimedOut(MoveError):
     """The bridge did not answer, or the motion did not end, in time."""
 
     exit_code = EXIT_TIMED_OUT
+
+
+class BadInput(MoveError):
+    """What was given cannot be sent (e.g. a bag that is no demonstration); nothing was."""
+
+    exit_code = EXIT_USAGE
 
 
 class NodeNotFound(MoveError):
@@ -232,6 +244,8 @@ def _command(args: argparse.Namespace, client: MoveClient) -> int:
     stamp = time.time_ns()
     if args.command == 'mode':
         return _switch_mode(client, args.mode, args.timeout, args.motion_timeout)
+    if args.command == 'replay-demonstration':
+        return _replay_demonstration(args, client)
     if args.command == 'stop':
         result = client.call(Trigger, 'stop', Trigger.Request(), args.timeout)
         print(result.message)
@@ -257,6 +271,41 @@ def _command(args: argparse.Namespace, client: MoveClient) -> int:
     return _report(client, client.wait_goal(stamp, args.motion_timeout))
 
 
+def _replay_demonstration(args: argparse.Namespace, client: MoveClient) -> int:
+    """Send the measured joints of a bag as a trajectory (~/joint_trajectory); wait for it."""
+    from lwr4_fri_bridge.ros.bag_demonstration import read_joint_samples
+    try:
+        samples = read_joint_samples(args.bag, args.topic, args.start_s, args.end_s)
+        limits = MotionLimits(**{key: tuple(client.get_parameter_value(
+            f'max_joint_{key}', args.timeout).double_array_value)
+            for key in ('velocity', 'acceleration', 'jerk')})
+        here = client.commanded_joints()
+        if here is None:
+            raise TimedOut('no commanded_joint_states from the bridge')
+        plan = demonstration_trajectory(samples.times, samples.positions, here.position,
+                                        limits, speed_scale=args.speed_scale)
+    except BridgeError as err:
+        raise BadInput(str(err)) from None
+    stamp = time.time_ns()
+    msg = JointTrajectory(joint_names=list(samples.names))
+    msg.header.stamp = time_from_ns(stamp)
+    for (q, t), v, a in zip(plan.points, plan.velocities, plan.accelerations):
+        msg.points.append(JointTrajectoryPoint(
+            positions=list(q), velocities=list(v), accelerations=list(a),
+            time_from_start=Duration(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))))
+    pub = client.create_publisher(JointTrajectory, f'{args.bridge.rstrip("/")}/joint_trajectory',
+                                  10)
+    if not client.spin_until(lambda: pub.get_subscription_count() > 0, args.timeout):
+        raise NodeNotFound(f'the bridge node {args.bridge!r} does not listen on '
+                           'joint_trajectory (is lwr4_bridge running, in this ROS domain?)')
+    print(f'replaying {samples.topic}: {plan.samples} samples, '
+          f'{samples.times[-1] / args.speed_scale:.2f} s as {len(plan.points)} knots'
+          + (f' after a {plan.approach_s:.2f} s approach' if plan.approach_s else ''))
+    pub.publish(msg)
+    return _report(client, client.wait_goal(stamp, max(args.motion_timeout,
+                                                       plan.duration_s + 30.0)))
+
+
 EPILOG = f"""\
 --speed and --tool apply to this one goal only: the node's speed_override and
 active_tool are set for it and put back as they were when the goal ends.
@@ -264,7 +313,7 @@ active_tool are set for it and put back as they were when the goal ends.
 exit codes:
   {EXIT_REACHED}    the goal was reached (stop: the arm is at rest)
   {EXIT_FAILED}    the motion failed or was cancelled (the reason is printed)
-  {EXIT_USAGE}    wrong command line
+  {EXIT_USAGE}    wrong command line, or a bag that cannot be replayed (nothing sent)
   {EXIT_REFUSED}    the bridge refused the goal or an option's value; nothing moved
   {EXIT_TIMED_OUT}    the bridge did not answer, or the motion did not end, in time
   {EXIT_NODE_NOT_FOUND}    no bridge node of that name in this ROS domain
@@ -308,6 +357,16 @@ def build_parser() -> argparse.ArgumentParser:
     mode = sub.add_parser('mode', help='switch the control mode (refused while a goal runs)')
     mode.add_argument('mode', choices=[m.value for m in ControlMode])
     mode.set_defaults(speed=None)
+    demo = sub.add_parser('replay-demonstration',
+                          help='replay the measured joints of a recorder bag (lwr4_record)')
+    demo.add_argument('bag', help='the bag directory')
+    demo.add_argument('--topic', help='the JointState topic (default: the one joint_states)')
+    demo.add_argument('--start-s', type=float, default=0.0,
+                      help="the part's start, s after the topic's first message")
+    demo.add_argument('--end-s', type=float, help="the part's end, s (default: the last)")
+    demo.add_argument('--speed-scale', type=float, default=1.0,
+                      help='time stretch of the replay, 0.05..2 (0.5: half as fast)')
+    demo.set_defaults(speed=None)
     parser.subparsers = {'pose': pose, 'joints': joints}
     return parser
 

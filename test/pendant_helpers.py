@@ -26,6 +26,17 @@ LINK_FAILURES = ('fell back', 'no measurement from the KRC')
 _CHARACTERS = {'space': ' ', 'escape': '\x1b', 'enter': '\r', 'tab': '\t'}
 
 
+def bridge_with_pendant(**bridge_args):
+    """Yield a ``test_node.Bridge`` with a pendant client beside it (``.pendant``); close both."""
+    from test_node import Bridge
+    bridge = Bridge(**bridge_args)
+    side = PendantSide()
+    bridge.pendant = side.client
+    yield bridge
+    side.close()
+    bridge.close()
+
+
 class PendantSide:
     """A PendantClient in an rclpy context of its own, its setup read from the node."""
 

@@ -1,7 +1,7 @@
 # Copyright 2026 The lwr4_fri_bridge authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The pendant's terminal UI (textual): the live view, jog keys, goal entry, waypoints.
+The pendant's terminal UI (textual): the live view, jog keys, goal entry, waypoints, teach.
 
 Nothing moves without a held jog key or an explicit Go (Enter in the goal entry, a
 waypoint replay); space and Esc stop everything. The App only reads keys and draws: the
@@ -24,6 +24,7 @@ from lwr4_fri_bridge.ros.pendant.arm_view import arm_views
 from lwr4_fri_bridge.ros.pendant.client import MAX_ANGULAR_SPEED, PendantClient
 from lwr4_fri_bridge.ros.pendant.jog_hold import JogHold, Press
 from lwr4_fri_bridge.ros.pendant.jogger import Jogger
+from lwr4_fri_bridge.ros.pendant.teach_panel import TeachActions, TeachPanel
 from lwr4_fri_bridge.ros.pendant.waypoint_panel import WaypointPanel
 from rich.text import Text
 from textual import events
@@ -38,7 +39,7 @@ TWIST_INDEX = (0, 1, 2, 5, 4, 3)
 REFRESH_S = 0.1
 
 
-class PendantApp(App):
+class PendantApp(TeachActions, App):
     """
     The teach pendant.
 
@@ -60,7 +61,7 @@ class PendantApp(App):
     #arm { height: 1fr; }
     #panel { height: 2; color: $accent; }
     #message { height: auto; max-height: 3; }
-    #notice { height: 1; }
+    #notice, #teach { height: 1; }
     #goal { display: none; border: none; height: 1; padding: 0 1; }
     #goal.open { display: block; }
     #waypoints { height: 1fr; min-height: 3; }
@@ -100,6 +101,7 @@ class PendantApp(App):
         yield Static(id='panel', markup=False)
         yield Static(id='message', markup=False)
         yield Static(id='notice', markup=False)
+        yield TeachPanel(self, id='teach')
         yield Input(id='goal')
         yield WaypointPanel(self, id='waypoints')
         yield Static('space/Esc stop  j/c panel  t step  g goal  a waypoint  ctrl+c quit',

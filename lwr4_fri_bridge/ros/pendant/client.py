@@ -38,11 +38,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 #: The node's parameters the pendant reads at start.
 SETUP_PARAMETERS = ('joint_names', 'base_frame', 'world_offset', 'tool_names', 'active_tool',
                     'speed_override', 'max_joint_velocity', 'max_cartesian_speed')
+#: The node's teach services of type Trigger, under ``~/teach/``.
+TEACH_TRIGGERS = ('record', 'clear', 'replay', 'replay_demonstration')
 #: Speed limit of TCP rotation in a Cartesian jog at 100 %, rad/s (the motion's default).
 MAX_ANGULAR_SPEED = 1.5707963267948966
 #: ``/diagnostics`` comes at 1 Hz: a parameter this pendant set is shown as set for this
@@ -79,6 +81,7 @@ class PendantClient:
         self._link_name = f'{self.bridge.lstrip("/")}: FRI link'
         self.sent_stamps: set[int] = set()
         self.jogged = False  # a jog sent since the last stop
+        self.teach_replayed = False  # a ~/teach replay started since the last stop
         self.last_stamp = 0  # of the last goal sent
         self._last_goal: Callable[[], int] | None = None
         self._set_at: dict[str, float] = {}  # when this pendant set a parameter last
@@ -94,7 +97,9 @@ class PendantClient:
         self._joint_command = n.create_publisher(JointState, f'{b}/joint_command', 10)
         self._clients = {name: n.create_client(srv, f'{b}/{name}') for srv, name in (
             (Trigger, 'stop'), (GetPlan, 'move_to_pose'), (GetPlan, 'move_linear'),
-            (GetParameters, 'get_parameters'), (SetParameters, 'set_parameters'))}
+            (GetParameters, 'get_parameters'), (SetParameters, 'set_parameters'),
+            *((Trigger, f'teach/{what}') for what in TEACH_TRIGGERS),
+            (SetBool, 'teach/demonstration'))}
         self._executor = SingleThreadedExecutor(context=context)
         self._executor.add_node(n)
         self._running = True
@@ -311,8 +316,23 @@ class PendantClient:
 
     def stop(self, timeout_s: float = 6.0) -> str:
         """Stop any motion (``~/stop``); return the node's answer."""
-        self.jogged = False
+        self.jogged = self.teach_replayed = False
         return self.call('stop', Trigger.Request(), timeout_s).message
+
+    def teach(self, what: str, on: bool | None = None, timeout_s: float = 20.0
+              ) -> tuple[bool, str]:
+        """
+        Call ``~/teach/<what>`` (``on``: ``~/teach/demonstration`` true or false).
+
+        :return: the node's (success, message)
+        :raises MoveError: the node does not offer it or did not answer
+        """
+        if on is None:
+            result = self.call(f'teach/{what}', Trigger.Request(), timeout_s)
+            self.teach_replayed |= what.startswith('replay') and result.success
+        else:
+            result = self.call('teach/demonstration', SetBool.Request(data=on), timeout_s)
+        return result.success, result.message
 
     def stop_async(self, done: Callable[[str], None] | None = None) -> None:
         """Ask ``~/stop`` without waiting; ``done`` gets the answer (or the error) later."""
@@ -346,5 +366,7 @@ class PendantClient:
         if status.get('motion', 'IDLE') == 'IDLE' and not status.get('active_goal'):
             return False
         stamp = status.get('active_goal_stamp_ns', '0')
-        return ((self.jogged and status.get('active_goal', '').startswith('jog/'))
+        active = status.get('active_goal', '')
+        return ((self.jogged and active.startswith('jog/'))
+                or (self.teach_replayed and active.startswith('teach/replay'))
                 or (stamp.isdigit() and int(stamp) in self.sent_stamps))

@@ -70,6 +70,18 @@ COMMANDS = (
     Command('v', 'replay', 'replay all waypoints in order, PTP or LIN as m chose'),
     Command('s', 'save_waypoints', 'save the waypoints to a YAML file (path in the entry)'),
     Command('o', 'load_waypoints', 'load waypoints from a YAML file (path in the entry)'),
+    Command('h', 'hand_guiding', 'hand guiding on <-> off (control_mode hand_guiding, '
+            'position)'),
+    Command('z', 'next_mode', 'next control_mode: position, joint_impedance, '
+            'cartesian_impedance, hand_guiding'),
+    Command('k', 'teach_record', "record the measured joints as the node's waypoint "
+            '(~/teach/record)'),
+    Command('u', 'teach_replay', "replay the node's waypoints (~/teach/replay)"),
+    Command('l', 'teach_clear', "forget the node's waypoints (~/teach/clear)"),
+    Command('d', 'demonstration', 'start <-> stop a continuous demonstration '
+            '(~/teach/demonstration)'),
+    Command('y', 'replay_demonstration', 'replay the demonstration '
+            '(~/teach/replay_demonstration)'),
     Command('ctrl+c', 'quit', 'stop what the pendant started and quit (also ctrl+q)'),
 )
 #: Textual's names of keys whose character is punctuation, for the command keys above.

@@ -19,8 +19,8 @@ from lwr4_fri_bridge.ros.pendant import view
 from lwr4_fri_bridge.ros.pendant.app import PendantApp
 from lwr4_fri_bridge.ros.pendant.cli import stop_if_ours
 from lwr4_fri_bridge.ros.pendant.goals import kuka_distance
-from pendant_helpers import (at_rest, degrees, goal_done, hold_key, LINK_FAILURES,
-                             PendantSide, press, TmuxPendant, wait_for)
+from pendant_helpers import (at_rest, bridge_with_pendant, degrees, goal_done, hold_key,
+                             LINK_FAILURES, PendantSide, press, TmuxPendant, wait_for)
 from process_helpers import running
 import pytest
 from test_node import Bridge
@@ -37,12 +37,7 @@ NAMES = ('A1', 'A2', 'E1', 'A3', 'A4', 'A5', 'A6')
 @pytest.fixture(scope='module')
 def bridge():
     """Start the simulator, the node and a pendant client beside them."""
-    b = Bridge()
-    side = PendantSide()
-    b.pendant = side.client
-    yield b
-    side.close()
-    b.close()
+    yield from bridge_with_pendant()
 
 
 def _text(app: PendantApp, widget_id: str) -> str:

@@ -100,6 +100,8 @@ def test_joint_impedance_deflects_and_the_node_reports_torque_and_gains(bridge):
 
 def test_mode_switch_is_refused_while_a_goal_runs_and_lwr4_move_goes_back(bridge):
     """A running goal refuses control_mode; lwr4_move mode position ends in position."""
+    if bridge.status.get('control_mode') != 'joint_impedance':  # run on its own
+        assert _lwr4_move(bridge, 'mode', 'joint_impedance').returncode == 0
     _wait_mode(bridge, 'joint_impedance')
     q = list(bridge.joints())
     q[0] += 0.4

@@ -8,6 +8,10 @@
   <maintainer email="maintainers@lwr4-fri-bridge.invalid">lwr4_fri_bridge maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- The compiled inverse kinematics kernel (lwr4_fri_bridge/kinematics/csrc) needs the
+       Python headers and a C compiler (build-essential) at build time. -->
+  <build_depend>python3-dev</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -5,15 +5,27 @@
 from glob import glob
 import os
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = 'lwr4_fri_bridge'
+_KERNEL_DIR = 'lwr4_fri_bridge/kinematics/csrc'
 
 
 def _share(subdir: str, pattern: str) -> tuple[str, list[str]]:
     """Install every file matching ``pattern`` under ``share/<package>/<subdir>``."""
     return (os.path.join('share', PACKAGE, subdir), sorted(glob(pattern)))
 
+
+# The compiled inverse kinematics kernel (C, the Python API only; needs python3-dev and a C
+# compiler). The Python implementation stays the reference: lwr4_fri_bridge/kinematics/fast.py.
+# No contraction to fused multiply-adds: the kernel must round like CPython.
+_KERNEL = Extension(
+    'lwr4_fri_bridge.kinematics._ik_kernel',
+    sources=sorted(glob(_KERNEL_DIR + '/*.c')),
+    depends=sorted(glob(_KERNEL_DIR + '/*.h')),
+    extra_compile_args=['-O2', '-ffp-contract=off', '-fno-fast-math'],
+    libraries=['m'],
+)
 
 setup(
     name=PACKAGE,
@@ -27,6 +39,7 @@ setup(
         _share('krl', 'krl/*'),
         _share('urdf', 'urdf/*.urdf'),
     ],
+    ext_modules=[_KERNEL],
     python_requires='>=3.10',
     install_requires=['setuptools', 'numpy', 'ruckig', 'PyYAML'],
     extras_require={
@@ -46,7 +59,7 @@ setup(
             'colcon-common-extensions',
         ],
     },
-    zip_safe=True,
+    zip_safe=False,
     maintainer='lwr4_fri_bridge maintainers',
     maintainer_email='maintainers@lwr4-fri-bridge.invalid',
     description='ROS 2 driver for the KUKA LWR4+ over FRI 1.0, with a KRC simulator.',

@@ -13,7 +13,7 @@ COPY_IGNORE = shutil.ignore_patterns('.venv', '.git', 'build', 'install', 'log',
 
 
 def test_colcon_build_installs_executables_and_data(tmp_path):
-    """Build with colcon: executables in lib/<pkg>, the ament index marker, data files."""
+    """Build with colcon: executables in lib/<pkg>, the IK kernel, the ament index, data files."""
     src = tmp_path / 'src' / 'lwr4_fri_bridge'
     shutil.copytree(ROOT, src, ignore=COPY_IGNORE)
     colcon = Path(sys.executable).with_name('colcon')
@@ -24,6 +24,9 @@ def test_colcon_build_installs_executables_and_data(tmp_path):
     install = tmp_path / 'install' / 'lwr4_fri_bridge'
     for exe in ('lwr4_bridge', 'lwr4_move', 'lwr4_demo', 'lwr4_record', 'lwr4_fri_sim'):
         assert (install / 'lib' / 'lwr4_fri_bridge' / exe).is_file(), exe
+    kernel = list((install / 'lib').glob(
+        'python3*/site-packages/lwr4_fri_bridge/kinematics/_ik_kernel*.so'))
+    assert kernel, 'the compiled inverse kinematics kernel (setup.py ext_modules) is missing'
     share = install / 'share'
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'lwr4_fri_bridge').is_file()
     for path in ('package.xml', 'config/lwr4_fri_bridge.yaml', 'msg_docs/ros_interface.md',

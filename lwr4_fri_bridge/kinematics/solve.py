@@ -20,7 +20,9 @@ joint limits, the one nearest to the seed in the same weighted distance
 ``family=`` restricts every mode to one family.
 
 The single-call path runs on Python floats (no numpy until the result) because the control
-loop calls it every 1 ms.
+loop calls it every 1 ms; when the compiled kernel is built, the default and the elbow-angle
+modes run there (:mod:`lwr4_fri_bridge.kinematics.fast`), with :func:`solve_reference` (the
+Python implementation) as the reference and the fallback.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from lwr4_fri_bridge.kinematics.checks import (a3_limit_message, check_redundanc
                                                check_weights, describe_excess, limit_excess,
                                                no_e1_message, within)
 from lwr4_fri_bridge.kinematics.elbow_intervals import all_feasible_intervals, format_intervals
+from lwr4_fri_bridge.kinematics.fast import solve_fast
 from lwr4_fri_bridge.kinematics.nearest import nearest_solution
 from lwr4_fri_bridge.kinematics.srs import (branch_angles, e1_elbow_angles, FAMILIES, Family,
                                             Geometry, geometry, seed_elbow_angle, Solution,
@@ -153,6 +156,24 @@ def solve(pose: Pose, q_seed: Sequence[float] | FloatArray, *,
     """
     Return (cost, q, family, psi) of the best branch; see :func:`best_solution`.
 
+    The compiled kernel answers when it can, :func:`solve_reference` otherwise (same
+    results, same errors; arguments and errors as there).
+    """
+    fast = solve_fast(pose, q_seed, tool, elbow_angle, e1, family, weights, limits)
+    if fast is not None:
+        return fast[0], fast[1], Family(fast[2], fast[3], fast[4]), fast[5]
+    return solve_reference(pose, q_seed, tool=tool, elbow_angle=elbow_angle, e1=e1,
+                           family=family, weights=weights, limits=limits)
+
+
+def solve_reference(pose: Pose, q_seed: Sequence[float] | FloatArray, *,
+                    tool: Pose | None = None, elbow_angle: float | None = None,
+                    e1: float | None = None, family: Family | None = None,
+                    weights: Sequence[float] | None = None,
+                    limits: JointLimits = LWR4_LIMITS) -> Best:
+    """
+    Return (cost, q, family, psi) of the best branch, in Python (the reference).
+
     :param pose: 4x4 pose of the tool in the base frame
     :param q_seed: seed joint vector, rad
     :param tool: 4x4 transform flange -> tool, or None
@@ -228,8 +249,11 @@ def inverse_kinematics(pose: Pose, q_seed: Sequence[float] | FloatArray, *,
     :raises KinematicsError: if no elbow angle gives ``e1``
     :raises ValueError: on malformed arguments
     """
-    return np.array(solve(pose, q_seed, tool=tool, elbow_angle=elbow_angle, e1=e1,
-                          family=family, weights=weights, limits=limits)[1])
+    fast = solve_fast(pose, q_seed, tool, elbow_angle, e1, family, weights, limits)
+    if fast is not None:
+        return np.array(fast[1])
+    return np.array(solve_reference(pose, q_seed, tool=tool, elbow_angle=elbow_angle, e1=e1,
+                                    family=family, weights=weights, limits=limits)[1])
 
 
 def best_solution(pose: Pose, q_seed: Sequence[float] | FloatArray, *,

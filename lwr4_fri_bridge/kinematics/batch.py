@@ -4,11 +4,13 @@
 Batch inverse kinematics: many poses at once, vectorised with numpy.
 
 Same rules and results as :func:`lwr4_fri_bridge.kinematics.solve.inverse_kinematics`, for planners
-that solve whole paths or grids. With ``elbow_angle`` or ``e1`` the closed-form branches of all
-poses are computed together. Without either (the nearest solution over every elbow angle and
-family, :mod:`lwr4_fri_bridge.kinematics.nearest`) each pose goes through the scalar search,
-which does not vectorise: the batch is then no faster per pose than single calls. Failures do
-not raise: their rows are NaN and ``ok`` is False.
+that solve whole paths or grids. With the compiled kernel built
+(:mod:`lwr4_fri_bridge.kinematics.fast`) the default and the ``elbow_angle`` modes solve every
+row in one call into it, with the single call's results. Otherwise, and for ``e1``: with
+``elbow_angle`` or ``e1`` the closed-form branches of all poses are computed together with
+numpy; without either (the nearest solution over every elbow angle and family,
+:mod:`lwr4_fri_bridge.kinematics.nearest`) each pose goes through the scalar search, which does
+not vectorise. Failures do not raise: their rows are NaN and ``ok`` is False.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 from lwr4_fri_bridge.errors import KinematicsError
+from lwr4_fri_bridge.kinematics import fast
 from lwr4_fri_bridge.kinematics.chain import D_SE
 from lwr4_fri_bridge.kinematics.checks import check_redundancy_args, check_weights
 from lwr4_fri_bridge.kinematics.solve import solve
@@ -110,6 +113,12 @@ def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
     flange = poses_arr
     if tool is not None:
         flange = poses_arr @ np.linalg.inv(np.asarray(tool, dtype=np.float64))
+    if e1 is None:
+        psi_rows = None if elbow_angle is None else np.broadcast_to(
+            np.asarray(elbow_angle, dtype=np.float64), (count,))
+        solved = _kernel_rows(flange, seeds, families, w, limits, psi_rows)
+        if solved is not None:
+            return solved
     if elbow_angle is None and e1 is None:
         return _nearest_rows(flange, seeds, families, w, limits)
     g = geometry_arrays(flange)
@@ -141,6 +150,29 @@ def inverse_kinematics_batch(poses: FloatArray, q_seeds: FloatArray, *,
     pick = np.argmin(cost, axis=1)
     ok = good[np.arange(count), pick]
     q_out = cand[np.arange(count), pick].copy()
+    q_out[~ok] = np.nan
+    return BatchSolution(q_out, ok)
+
+
+def _kernel_rows(flange: FloatArray, seeds: FloatArray, families: np.ndarray | None,
+                 w: FloatArray, limits: JointLimits,
+                 psis: FloatArray | None) -> BatchSolution | None:
+    """Solve every row in the compiled kernel, or return None for the Python paths."""
+    kernel = fast.KERNEL
+    if kernel is None or type(limits) is not JointLimits:
+        return None
+    count = flange.shape[0]
+    q_out = np.full((count, N_JOINTS), np.nan)
+    status = np.zeros(count, dtype=np.int8)
+    signs = None if families is None else np.asarray(families, dtype=np.int64)
+    if kernel.solve_batch(flange, seeds, tuple(w.tolist()), limits.lower, limits.upper, signs,
+                          psis, q_out, status) is None:
+        return None  # a row the kernel does not read exactly as the Python path
+    for i in np.flatnonzero(status == 2):  # a search too large for the kernel's lists
+        row = _nearest_rows(flange[i:i + 1], seeds[i:i + 1],
+                            None if families is None else families[i:i + 1], w, limits)
+        q_out[i], status[i] = row.q[0], row.ok[0]
+    ok = status == 1
     q_out[~ok] = np.nan
     return BatchSolution(q_out, ok)
 

@@ -99,14 +99,10 @@ void ik_family_joints(const double *f, double x, int sh, int wr, double t[6])
 {
     ik_joint_values(f, cos(x), sin(x), t);
     if (sh < 0) {
-        t[0] = ik_flip(t[0]);
-        t[1] = -t[1];
-        t[2] = ik_flip(t[2]);
+        ik_flip_joints(t);
     }
     if (wr < 0) {
-        t[3] = ik_flip(t[3]);
-        t[4] = -t[4];
-        t[5] = ik_flip(t[5]);
+        ik_flip_joints(t + 3);
     }
 }
 

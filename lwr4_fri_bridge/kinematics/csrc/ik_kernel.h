@@ -60,6 +60,7 @@ double ik_hypot(double x, double y);  /* math.hypot */
 double ik_pymod(double x, double y);  /* x % y for floats */
 double ik_wrap(double x);           /* srs.wrap_angle */
 double ik_flip(double x);           /* x + pi wrapped, for x in (-pi, pi] */
+void ik_flip_joints(double t[3]);   /* the other branch of a spherical joint: flip, -, flip */
 
 /* srs.c */
 int ik_geometry(const double rows[12], IkGeometry *g);  /* 0, or 1 if out of reach */

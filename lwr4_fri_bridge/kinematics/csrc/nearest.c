@@ -184,14 +184,10 @@ static void solution(const Search *s, const double *f, int el, int sh, int wr, d
     }
     ik_solve_branch(s->g, c, sn, el, s->seed[0], s->seed[4], 0, 0.0, q);
     if (sh < 0) {
-        q[0] = ik_flip(q[0]);
-        q[1] = -q[1];
-        q[2] = ik_flip(q[2]);
+        ik_flip_joints(q);
     }
     if (wr < 0) {
-        q[4] = ik_flip(q[4]);
-        q[5] = -q[5];
-        q[6] = ik_flip(q[6]);
+        ik_flip_joints(q + 4);
     }
     if (fabs(sin(q[1])) <= IK_SINGULAR_EPS) {
         ik_nearest_split(q[0] + q[2], 0, 2, s->seed, s->w, s->lim, &q[0], &q[2]);

@@ -179,3 +179,10 @@ double ik_flip(double x)
 {
     return x > 0.0 ? x - IK_PI : x + IK_PI;
 }
+
+void ik_flip_joints(double t[3])
+{
+    t[0] = ik_flip(t[0]);
+    t[1] = -t[1];
+    t[2] = ik_flip(t[2]);
+}

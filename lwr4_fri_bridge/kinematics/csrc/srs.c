@@ -5,6 +5,7 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #include "ik_kernel.h"
 
@@ -214,6 +215,34 @@ double ik_seed_elbow_angle(const IkGeometry *g, const double seed[7])
     return ik_wrap(psi_near + weight * ik_wrap(psi_hold - psi_near));
 }
 
+/*
+ * The cheaper in-limit branch of one spherical joint (j = 0: A1, A2, E1; j = 4: A4, A5, A6):
+ * +1 as solved, -1 flipped (x + pi, -y, z + pi), 0 if neither; only ``sign`` if non-zero.
+ */
+static int pick_branch(const double q[7], int j, const double seed[7], const double w[7],
+                       const IkLimits *lim, int sign, double *cost)
+{
+    const double *lo = lim->lo + j, *hi = lim->hi + j, *s = seed + j, *v = w + j;
+    double a = q[j], b = q[j + 1], c = q[j + 2], fa = ik_flip(a), fc = ik_flip(c), flipped;
+    int out = 0;
+
+    *cost = INFINITY;
+    if (sign >= 0 && lo[0] <= a && a <= hi[0] && lo[1] <= b && b <= hi[1] && lo[2] <= c
+        && c <= hi[2]) {
+        *cost = v[0] * ik_sq(a - s[0]) + v[1] * ik_sq(b - s[1]) + v[2] * ik_sq(c - s[2]);
+        out = 1;
+    }
+    if (sign <= 0 && lo[0] <= fa && fa <= hi[0] && lo[1] <= -b && -b <= hi[1] && lo[2] <= fc
+        && fc <= hi[2]) {
+        flipped = v[0] * ik_sq(fa - s[0]) + v[1] * ik_sq(b + s[1]) + v[2] * ik_sq(fc - s[2]);
+        if (flipped < *cost) {
+            *cost = flipped;
+            out = -1;
+        }
+    }
+    return out;
+}
+
 /* solve._best_at_psi without e1 (the e1 mode stays on the Python path): 1 found, 0 none. */
 int ik_best_at_psi(const IkGeometry *g, double psi, const double seed[7], const double w[7],
                    const IkLimits *lim, const int *family, double best_cost, IkBest *out)
@@ -233,57 +262,17 @@ int ik_best_at_psi(const IkGeometry *g, double psi, const double seed[7], const 
     for (k = 0; k < count; k++) {
         int el = elbows[k], sh = 0, wr = 0;
         double t4 = el * g->t4, cost4 = w[3] * ik_sq(t4 - seed[3]);
-        double f1, f3, f5, f7, sh_cost = INFINITY, wr_cost = INFINITY, c, cost;
+        double sh_cost, wr_cost, cost;
 
         if (cost4 >= best_cost || !(lo[3] <= t4 && t4 <= hi[3])) {
             continue;
         }
         ik_solve_branch(g, cpsi, spsi, el, seed[0], seed[4], 0, 0.0, q);
-        f1 = ik_flip(q[0]);
-        f3 = ik_flip(q[2]);
-        if (family == NULL || family[0] > 0) {
-            if (lo[0] <= q[0] && q[0] <= hi[0] && lo[1] <= q[1] && q[1] <= hi[1]
-                && lo[2] <= q[2] && q[2] <= hi[2]) {
-                sh_cost = w[0] * ik_sq(q[0] - seed[0]) + w[1] * ik_sq(q[1] - seed[1])
-                          + w[2] * ik_sq(q[2] - seed[2]);
-                sh = 1;
-            }
-        }
-        if (family == NULL || family[0] < 0) {
-            if (lo[0] <= f1 && f1 <= hi[0] && lo[1] <= -q[1] && -q[1] <= hi[1]
-                && lo[2] <= f3 && f3 <= hi[2]) {
-                c = w[0] * ik_sq(f1 - seed[0]) + w[1] * ik_sq(q[1] + seed[1])
-                    + w[2] * ik_sq(f3 - seed[2]);
-                if (c < sh_cost) {
-                    sh_cost = c;
-                    sh = -1;
-                }
-            }
-        }
+        sh = pick_branch(q, 0, seed, w, lim, family == NULL ? 0 : family[0], &sh_cost);
         if (sh == 0) {
             continue;
         }
-        f5 = ik_flip(q[4]);
-        f7 = ik_flip(q[6]);
-        if (family == NULL || family[2] > 0) {
-            if (lo[4] <= q[4] && q[4] <= hi[4] && lo[5] <= q[5] && q[5] <= hi[5]
-                && lo[6] <= q[6] && q[6] <= hi[6]) {
-                wr_cost = w[4] * ik_sq(q[4] - seed[4]) + w[5] * ik_sq(q[5] - seed[5])
-                          + w[6] * ik_sq(q[6] - seed[6]);
-                wr = 1;
-            }
-        }
-        if (family == NULL || family[2] < 0) {
-            if (lo[4] <= f5 && f5 <= hi[4] && lo[5] <= -q[5] && -q[5] <= hi[5]
-                && lo[6] <= f7 && f7 <= hi[6]) {
-                c = w[4] * ik_sq(f5 - seed[4]) + w[5] * ik_sq(q[5] + seed[5])
-                    + w[6] * ik_sq(f7 - seed[6]);
-                if (c < wr_cost) {
-                    wr_cost = c;
-                    wr = -1;
-                }
-            }
-        }
+        wr = pick_branch(q, 4, seed, w, lim, family == NULL ? 0 : family[2], &wr_cost);
         if (wr == 0) {
             continue;
         }
@@ -291,13 +280,13 @@ int ik_best_at_psi(const IkGeometry *g, double psi, const double seed[7], const 
         if (cost < best_cost) {
             best_cost = cost;
             out->cost = cost;
-            out->q[0] = sh > 0 ? q[0] : f1;
-            out->q[1] = sh > 0 ? q[1] : -q[1];
-            out->q[2] = sh > 0 ? q[2] : f3;
-            out->q[3] = t4;
-            out->q[4] = wr > 0 ? q[4] : f5;
-            out->q[5] = wr > 0 ? q[5] : -q[5];
-            out->q[6] = wr > 0 ? q[6] : f7;
+            memcpy(out->q, q, sizeof(out->q));
+            if (sh < 0) {
+                ik_flip_joints(out->q);
+            }
+            if (wr < 0) {
+                ik_flip_joints(out->q + 4);
+            }
             out->sh = sh;
             out->el = el;
             out->wr = wr;

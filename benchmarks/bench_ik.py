@@ -15,6 +15,11 @@ solver:
 - the peer: roboticstoolbox-python's C++ ``ik_LM`` on the same DH model (ETS and Robot
   front ends, default tolerance, and a tight tolerance for our accuracy), from the same seed.
 
+Ours runs on the compiled kernel (:mod:`lwr4_fri_bridge.kinematics.fast`) when it is built
+(``python setup.py build_ext --inplace`` for a source tree) and on the Python path otherwise;
+the header says which. The single calls are also timed on the Python path (the kernel switched
+off) in the same run, for the speed-up.
+
 Success: no error, pose reproduced (1e-9 m and rad for ours and the tight peer, 1e-2 for the
 peer's default tolerance) and every joint within the limits. "nearest": the answer is no
 farther from the seed (weighted distance of :mod:`lwr4_fri_bridge.kinematics.nearest`) than
@@ -39,6 +44,7 @@ from typing import Callable
 from lwr4_fri_bridge.kinematics import (DEFAULT_WEIGHTS, DH_ALPHA, DH_D, elbow_angle, Family,
                                         forward_kinematics, inverse_kinematics,
                                         inverse_kinematics_batch, solution_family)
+from lwr4_fri_bridge.kinematics import fast
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 import numpy as np
 
@@ -179,8 +185,19 @@ def main() -> int:
     _time_batch(batch_family, lambda: inverse_kinematics_batch(
         poses, seeds, elbow_angle=psis, family=families), *data, runs=5)
     batch_default = Tally('ours batch, default (per pose)', 1e-9)
-    _time_batch(batch_default, lambda: inverse_kinematics_batch(poses, seeds), *data, runs=1)
+    _time_batch(batch_default, lambda: inverse_kinematics_batch(poses, seeds), *data, runs=3)
     results = [ours, psi_only, psi_family, batch_psi, batch_family, batch_default]
+    kernel, fast.KERNEL = fast.KERNEL, None
+    try:  # the same single calls on the Python path
+        if kernel is not None:
+            py_default = Tally('ours default, Python path', 1e-9)
+            _time_calls(py_default, lambda i: inverse_kinematics(poses[i], seeds[i]), *data)
+            py_psi = Tally('ours elbow angle given, Python path', 1e-9)
+            _time_calls(py_psi, lambda i: inverse_kinematics(poses[i], seeds[i],
+                                                             elbow_angle=psis[i]), *data)
+            results += [py_default, py_psi]
+    finally:
+        fast.KERNEL = kernel
 
     peers, why_not = _peer()
     peer_tallies = []
@@ -201,6 +218,8 @@ def main() -> int:
     print(f'{args.poses} random reachable poses (FK of random joint vectors within limits), '
           f'seeds 0.1 rad from the known solution in every joint, Python '
           f'{sys.version.split()[0]}, numpy {np.__version__}')
+    print('ours: ' + ('compiled kernel ' + str(getattr(kernel, '__file__', '?'))
+                      if kernel is not None else 'Python path (the kernel is not built)'))
     print("success: solver says so, pose within the row's tolerance, joints within limits; "
           'nearest: no farther from the seed than the known solution (weighted); max err: '
           'worst pose error of a success (m or rad)')
@@ -208,7 +227,12 @@ def main() -> int:
           f'{"max err":>9}')
     for tally in results:
         print(tally.row())
-    print('(batch: median over the runs of the whole batch, per pose)')
+    print('(batch: median over the runs of the whole batch, per pose: a mean over the poses, '
+          "beside the single calls' medians)")
+    print(f'batch per pose / single call: default '
+          f'{batch_default.median_us() / ours.median_us():5.3f}, elbow angle given '
+          f'{batch_psi.median_us() / psi_only.median_us():5.3f}, psi and family '
+          f'{batch_family.median_us() / psi_family.median_us():5.3f} (target <= 0.1)')
     if not peer_tallies:
         print(f'peer not measured: {why_not}')
         return 0

@@ -13,7 +13,9 @@ The public facade: import every kinematics name from here.
   families; metric and weights), :mod:`lwr4_fri_bridge.kinematics.elbow_forms` (the joints
   as closed-form functions of psi), :mod:`lwr4_fri_bridge.kinematics.checks` (limit and
   argument checks), :mod:`lwr4_fri_bridge.kinematics.elbow_intervals` (feasible psi
-  intervals) and :mod:`lwr4_fri_bridge.kinematics.batch` (many poses at once);
+  intervals), :mod:`lwr4_fri_bridge.kinematics.batch` (many poses at once) and
+  :mod:`lwr4_fri_bridge.kinematics.fast` (the compiled kernel of the default and elbow-angle
+  modes, C sources in ``kinematics/csrc``, with the Python code as reference and fallback);
 - 12-float ``[R|p]`` frames (:data:`Frame12`), their converters to and from 4x4 matrices and
   their products: :mod:`lwr4_fri_bridge.kinematics.frames`;
 - pose conversions (KUKA X, Y, Z, A, B, C and quaternions): :mod:`lwr4_fri_bridge.kinematics.pose`;

@@ -20,6 +20,10 @@ search (:mod:`lwr4_fri_bridge.kinematics.nearest`) and the feasible-interval com
 The extrema of an ``atan2(N, D)`` joint over psi lie where ``N' D - N D'`` vanishes, which is
 again one sinusoid, so the range a joint covers over an interval of psi is closed-form too
 (:func:`tangent_range`, :func:`sinusoid_range`).
+
+**Compiled mirror.** ``kinematics/csrc/forms.c`` is a line-by-line C port of this module (the
+kernel of :mod:`lwr4_fri_bridge.kinematics.fast`): a change here must be made there too;
+test/test_ik_kernel.py compares the two.
 """
 
 from __future__ import annotations

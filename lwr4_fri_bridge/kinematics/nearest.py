@@ -38,6 +38,10 @@ solution, and a dense-grid reference for far seeds).
 The distance of one family, its derivatives, the descent and the lower bound are in
 :mod:`lwr4_fri_bridge.kinematics.psi_distance`. Pure Python floats: the control loop calls
 this every cycle while a Cartesian jog runs.
+
+**Compiled mirror.** ``kinematics/csrc/nearest.c`` and ``pieces.c`` are a line-by-line C
+port of this module (the kernel of :mod:`lwr4_fri_bridge.kinematics.fast`): a change here
+must be made there too; test/test_ik_kernel.py compares the two.
 """
 
 from __future__ import annotations

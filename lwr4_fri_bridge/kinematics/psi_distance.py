@@ -10,6 +10,10 @@ flip A1, E1 (A4, A6) by pi and negate A2 (A5). Here: the distance
 second derivatives, a safeguarded Newton descent on it, and a lower bound of it over an
 interval of psi from the joints' closed-form ranges. The search that uses these is
 :mod:`lwr4_fri_bridge.kinematics.nearest`. Floats only (the jog calls it every cycle).
+
+**Compiled mirror.** ``kinematics/csrc/distance.c`` is a line-by-line C port of this module
+(the kernel of :mod:`lwr4_fri_bridge.kinematics.fast`): a change here must be made there
+too; test/test_ik_kernel.py compares the two.
 """
 
 from __future__ import annotations

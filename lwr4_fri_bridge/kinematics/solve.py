@@ -56,7 +56,8 @@ def _best_at_psi(g: Geometry, psi: float, seed: tuple[float, ...], w: tuple[floa
     Return the cheapest in-limit branch at one psi (cost below ``best_cost``), or None.
 
     With ``e1`` only the shoulder branch whose E1 is near ``e1`` counts (the other one has
-    E1 + pi).
+    E1 + pi). Without ``e1`` it is mirrored in ``kinematics/csrc/srs.c`` (ik_best_at_psi):
+    change both.
     """
     lo, hi = limits.lower, limits.upper
     cpsi, spsi = math.cos(psi), math.sin(psi)

@@ -47,6 +47,11 @@ vertical plane is undefined and ``n`` uses the base x axis as the plane's direct
 The limit and argument checks of the solvers are in :mod:`lwr4_fri_bridge.kinematics.checks`.
 
 Units: radians and metres; joint vectors in FRI order (A1, A2, E1, A3, A4, A5, A6).
+
+**Compiled mirror.** ``kinematics/csrc/srs.c`` is a line-by-line C port of :func:`geometry`,
+:func:`solve_branch` and :func:`seed_elbow_angle` (the kernel of
+:mod:`lwr4_fri_bridge.kinematics.fast`): a change here must be made there too;
+test/test_ik_kernel.py compares the two.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ from lwr4_fri_bridge.errors import JointLimitError, KinematicsError, Unreachable
 from lwr4_fri_bridge.kinematics import chain, fast
 from lwr4_fri_bridge.kinematics import (DEFAULT_WEIGHTS, Family, forward_kinematics,
                                         inverse_kinematics, inverse_kinematics_batch,
-                                        solution_family)
+                                        rotation_from_abc, solution_family)
 from lwr4_fri_bridge.kinematics.solve import best_solution, solve_reference
 from lwr4_fri_bridge.robot_types import JointLimits, LWR4_LIMITS
 import numpy as np
@@ -121,6 +121,22 @@ def test_kernel_constants_hypot_and_square_are_cpythons(kernel):
         assert kernel.square(x) == x ** 2, x
 
 
+def _poses_near_a1_axis(rng, n):
+    """Poses whose wrist centre is within 6 cm of the A1 axis (every fourth one on it)."""
+    poses = []
+    for i in range(n):
+        radius = 0.0 if i % 4 == 0 else rng.uniform(0.0, 0.06)
+        phi = rng.uniform(-math.pi, math.pi)
+        height = rng.choice([-1.0, 1.0]) * rng.uniform(0.45, 0.78)
+        rot = rotation_from_abc(*rng.uniform(-math.pi, math.pi, 3))
+        pose = np.eye(4)
+        pose[:3, :3] = rot
+        pose[:3, 3] = (radius * math.cos(phi), radius * math.sin(phi), 0.31 + height)
+        pose[:3, 3] += 0.078 * rot[:, 2]
+        poses.append(pose)
+    return poses
+
+
 def test_nearest_search_matches_the_reference(kernel):
     """Default mode (nearest over psi and families), 3000 poses: the reference's answers."""
     rng = np.random.default_rng(141)
@@ -129,6 +145,11 @@ def test_nearest_search_matches_the_reference(kernel):
                 for q, seed in zip(qs, _seeds(rng, qs))]
     assert outcomes.count('refused') == 0
     assert outcomes.count('same') >= 0.99 * len(outcomes)
+    # Near the A1 axis the search starts from the seed's blended elbow angle.
+    near_axis = [_compare(kernel, pose, seed) for pose, seed in
+                 zip(_poses_near_a1_axis(rng, 400), rng.uniform(LOWER, UPPER, (400, 7)))]
+    assert near_axis.count('refused') < len(near_axis)
+    assert near_axis.count('same') + near_axis.count('refused') >= 0.99 * len(near_axis)
 
 
 def test_elbow_angle_and_family_modes_match_the_reference(kernel):

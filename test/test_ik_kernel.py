@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 import subprocess
 import sys
+import threading
 
 from lwr4_fri_bridge.errors import JointLimitError, KinematicsError, UnreachableError
 from lwr4_fri_bridge.kinematics import chain, fast
@@ -282,3 +283,26 @@ def test_best_solution_and_batch_agree_with_the_kernel(with_kernel, monkeypatch)
         assert abs(a.elbow_angle - b.elbow_angle) <= 1e-12
     assert np.array_equal(batch_k.ok, batch_p.ok)
     np.testing.assert_allclose(batch_k.q, batch_p.q, rtol=0.0, atol=1e-12)
+
+
+def test_batch_releases_the_gil_and_single_calls_beside_it_agree(with_kernel):
+    """A batch (GIL released, its own lists) beside single calls in this thread: both right."""
+    rng = np.random.default_rng(145)
+    qs = _configurations(rng, 600)
+    poses = np.array([forward_kinematics(q) for q in qs])
+    seeds = _seeds(rng, qs)
+    want_batch = inverse_kinematics_batch(poses, seeds)
+    want_single = [inverse_kinematics(p, s) for p, s in zip(poses[:200], seeds[:200])]
+    got = []
+    worker = threading.Thread(target=lambda: got.extend(
+        inverse_kinematics_batch(poses, seeds) for _ in range(3)))
+    worker.start()
+    singles = [[inverse_kinematics(p, s) for p, s in zip(poses[:200], seeds[:200])]
+               for _ in range(3)]
+    worker.join(timeout=300)
+    assert not worker.is_alive() and len(got) == 3
+    for batch in got:
+        assert np.array_equal(batch.ok, want_batch.ok)
+        np.testing.assert_array_equal(batch.q, want_batch.q)
+    for run in singles:
+        np.testing.assert_array_equal(np.array(run), np.array(want_single))

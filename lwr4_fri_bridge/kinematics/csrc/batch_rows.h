@@ -100,6 +100,7 @@ static PyObject *kernel_solve_batch(PyObject *self, PyObject *const *args, Py_ss
     IkLimits lim;
     IkBest best;
     IkGeometry g;
+    IkScratch *lists;
     int family[3], *unused, has_fam, has_psi, ok = 1, b, m;
     Py_ssize_t n, i;
     PyObject *wopt[8];
@@ -143,21 +144,33 @@ static PyObject *kernel_solve_batch(PyObject *self, PyObject *const *args, Py_ss
     for (i = 0; ok && i < n; i++) {
         ok = batch_row(bufs, has_fam, has_psi, i, rows, seed, family, &psi);
     }
-    for (i = 0; ok && i < n; i++) {
-        signed char status = 0;
-        batch_row(bufs, has_fam, has_psi, i, rows, seed, family, &psi);
-        if (ik_geometry(rows, &g) == 0) {
-            int found = has_psi ? ik_best_at_psi(&g, ik_wrap(psi), seed, w, &lim,
-                                                 has_fam ? family : NULL, INFINITY, &best)
-                                : ik_nearest(&g, seed, w, &lim, has_fam ? family : NULL, &best);
-            status = found == IK_OVERFLOW ? 2 : (signed char)found;
-            if (found == 1) {
-                for (m = 0; m < 7; m++) {
-                    memcpy((char *)at(&bufs[4], i, m, 0), &best.q[m], sizeof(double));
+    lists = ok ? ik_scratch_new() : NULL;
+    if (ok && lists == NULL) {
+        ok = 0;
+    }
+    if (ok) {
+        /* No Python object is touched from here on: other threads (a control loop in this
+         * process) run while a long batch is solved. */
+        Py_BEGIN_ALLOW_THREADS
+        for (i = 0; i < n; i++) {
+            signed char status = 0;
+            batch_row(bufs, has_fam, has_psi, i, rows, seed, family, &psi);
+            if (ik_geometry(rows, &g) == 0) {
+                const int *fam = has_fam ? family : NULL;
+                int found = has_psi
+                    ? ik_best_at_psi(&g, ik_wrap(psi), seed, w, &lim, fam, INFINITY, &best)
+                    : ik_nearest(&g, seed, w, &lim, fam, &best, lists);
+                status = found == IK_OVERFLOW ? 2 : (signed char)found;
+                if (found == 1) {
+                    for (m = 0; m < 7; m++) {
+                        memcpy((char *)at(&bufs[4], i, m, 0), &best.q[m], sizeof(double));
+                    }
                 }
             }
+            *(signed char *)at(&bufs[5], i, 0, 0) = status;
         }
-        *(signed char *)at(&bufs[5], i, 0, 0) = status;
+        Py_END_ALLOW_THREADS
+        ik_scratch_free(lists);
     }
     if (PyErr_Occurred()) {
         PyErr_Clear();

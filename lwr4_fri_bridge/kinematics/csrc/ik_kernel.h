@@ -111,8 +111,12 @@ int ik_parts(const double *cuts, int ncuts, double lo, double hi, double out[][2
 int ik_swing_points(const double *f, double out[4]);
 int ik_make_pieces(double half, const double *cuts, int ncuts, double out[][3]);
 
-/* nearest.c: 1 found, 0 none, IK_OVERFLOW */
+/* nearest.c: 1 found, 0 none, IK_OVERFLOW. The scratch lists (about 64 kB, plain malloc)
+ * belong to one search at a time: one per thread. */
+typedef struct IkScratch IkScratch;
+IkScratch *ik_scratch_new(void);
+void ik_scratch_free(IkScratch *scratch);
 int ik_nearest(const IkGeometry *g, const double seed[7], const double w[7],
-               const IkLimits *lim, const int *family, IkBest *out);
+               const IkLimits *lim, const int *family, IkBest *out, IkScratch *lists);
 
 #endif

@@ -26,6 +26,8 @@
 #include "ik_kernel.h"
 
 static PyTypeObject *ndarray_type, *float64_type;
+/* The search lists of the single calls: they run under the GIL, one at a time. */
+static IkScratch *single_lists;
 
 static int is_float(PyObject *v)
 {
@@ -229,7 +231,7 @@ static int solve_rows(const double rows[12], const double seed[7], const double 
         return 0;
     }
     if (psi_obj == Py_None) {
-        return ik_nearest(&g, seed, w, lim, family, best) == 1;
+        return ik_nearest(&g, seed, w, lim, family, best, single_lists) == 1;
     }
     return ik_best_at_psi(&g, ik_wrap(PyFloat_AS_DOUBLE(psi_obj)), seed, w, lim, family,
                           INFINITY, best);
@@ -342,6 +344,10 @@ PyMODINIT_FUNC PyInit__ik_kernel(void)
     Py_DECREF(numpy);
     if (ndarray_type == NULL || float64_type == NULL) {
         return NULL;
+    }
+    single_lists = ik_scratch_new();
+    if (single_lists == NULL) {
+        return PyErr_NoMemory();
     }
     module = PyModule_Create(&kernel_module);
     if (module == NULL) {

@@ -8,6 +8,7 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <stdlib.h>
 
 #include "ik_kernel.h"
 
@@ -25,6 +26,21 @@ typedef struct {
     Piece items[WORK_MAX];
     int head, tail, discard, overflow;
 } Work;
+
+/* The work lists of one search: the queue, and the sink of the first search's far sides. */
+struct IkScratch {
+    Work work, sink;
+};
+
+IkScratch *ik_scratch_new(void)
+{
+    return (IkScratch *)malloc(sizeof(IkScratch));
+}
+
+void ik_scratch_free(IkScratch *scratch)
+{
+    free(scratch);
+}
 
 typedef struct {
     const IkGeometry *g;
@@ -286,10 +302,9 @@ static void search_piece(Search *s, const double *f, int el, int sh, int wr, dou
 }
 
 int ik_nearest(const IkGeometry *g, const double seed[7], const double w[7],
-               const IkLimits *lim, const int *family, IkBest *out)
+               const IkLimits *lim, const int *family, IkBest *out, IkScratch *lists)
 {
-    /* Static: the kernel runs under the GIL and never releases it (no re-entry). */
-    static Work work, scratch;
+    Work *work = &lists->work, *scratch = &lists->sink;
     Search s;
     IkForms forms[2];
     int have_forms[2] = {0, 0};
@@ -325,10 +340,11 @@ int ik_nearest(const IkGeometry *g, const double seed[7], const double w[7],
         int k = first[0] > 0 ? 0 : 1;
         ik_elbow_forms(g, first[0], forms[k]);
         have_forms[k] = 1;
-        scratch.discard = 1;
+        scratch->head = scratch->tail = scratch->overflow = 0;
+        scratch->discard = 1;
         search_piece(&s, forms[k], first[0], first[1], first[2],
                      w[3] * ik_sq(first[0] * g->t4 - s3), centre - IK_PI, centre + IK_PI,
-                     centre, &scratch, 0);
+                     centre, scratch, 0);
         if (s.has_best) {
             x_first = s.best_x;
             has_first = 1;
@@ -372,13 +388,13 @@ int ik_nearest(const IkGeometry *g, const double seed[7], const double w[7],
         if (npieces < 0) {
             return IK_OVERFLOW;
         }
-        work.head = work.tail = work.discard = work.overflow = 0;
+        work->head = work->tail = work->discard = work->overflow = 0;
         for (m = 0; m < npieces; m++) {
-            push(&work, centre + pieces[m][0], centre + pieces[m][1], centre + pieces[m][2],
+            push(work, centre + pieces[m][0], centre + pieces[m][1], centre + pieces[m][2],
                  nalive, alive);
         }
-        while (work.head < work.tail) {
-            Piece piece = work.items[work.head++];
+        while (work->head < work->tail) {
+            Piece piece = work->items[work->head++];
             double lo, hi, start;
             IkBound bound;
             int have_bound = 0, fam;
@@ -402,10 +418,10 @@ int ik_nearest(const IkGeometry *g, const double seed[7], const double w[7],
                 if (ik_bound_full(&bound, sh, wr, s.best_cost) >= s.best_cost) {
                     continue;
                 }
-                search_piece(&s, forms[k], el, sh, wr, base, lo, hi, start, &work, 1);
+                search_piece(&s, forms[k], el, sh, wr, base, lo, hi, start, work, 1);
             }
         }
-        if (work.overflow) {
+        if (work->overflow) {
             return IK_OVERFLOW;
         }
     }

@@ -19,7 +19,9 @@ in all) and reads every cycle from the node's state ring (no DDS in the measurem
 The first trial of each cycle time is a warm-up (the first jog waits for command mode) and
 is not counted, nor is a trial during which the KRC was not in command mode throughout
 (a fallback on a loaded machine, and the wait for command mode after it: printed with the
-reason). Directions alternate so the arm stays in range.
+reason). Directions alternate so the arm stays in range. Each cycle time also prints the
+key hold the pendant learnt from the repeats (``JogHold``) and the load average before and
+after it (the machine may be shared).
 
     PYTHONPATH=$PWD python benchmarks/bench_pendant.py --trials 15
 """
@@ -110,7 +112,7 @@ def _delays(rows: list[tuple[int, float, int]], press_ns: int,
     return ((moving[0] - press_ns) / 1e6, (braking - last_ns) / 1e6, (still - last_ns) / 1e6)
 
 
-async def _trials(client, tap: CommandTap, args: argparse.Namespace) -> list[tuple]:
+async def _trials(client, tap: CommandTap, args: argparse.Namespace) -> tuple[list, str]:
     from lwr4_fri_bridge.ros.pendant.app import PendantApp
     results = []
     app = PendantApp(client, args.jog_speed / 100.0)
@@ -118,9 +120,11 @@ async def _trials(client, tap: CommandTap, args: argparse.Namespace) -> list[tup
         for trial in range(args.trials + 1):
             await asyncio.sleep(args.rest)
             press_ns = time.time_ns()
-            await hold_key(app, '2' if trial % 2 == 0 else '1', args.hold, args.first_gap,
-                           args.repeat)
-            last_ns = time.time_ns() - int(args.repeat * 1e9)  # hold_key sleeps after it
+            last = await hold_key(app, '2' if trial % 2 == 0 else '1', args.hold,
+                                  args.first_gap, args.repeat)
+            # The ring's stamps are wall-clock ns; hold_key returns the monotonic time of
+            # sending the last event (it sleeps a repeat interval after it).
+            last_ns = time.time_ns() - int((time.monotonic() - last) * 1e9)
             await asyncio.sleep(1.0)
             delays = _delays(tap.take(), press_ns, last_ns)
             if trial == 0:
@@ -131,11 +135,21 @@ async def _trials(client, tap: CommandTap, args: argparse.Namespace) -> list[tup
             results.append(delays)
             print(f'  trial {trial}: first move {delays[0]:6.1f} ms, braking '
                   f'{delays[1]:6.1f} ms, standstill {delays[2]:6.1f} ms', flush=True)
-    return results
+        learnt = _learnt(app.jogger.hold)
+        print(f'  {learnt}', flush=True)
+    return results, learnt
 
 
-def run(cycle_ms: int, args: argparse.Namespace, tmp: Path) -> list[tuple]:
-    """Start node and simulator at ``cycle_ms``, run the trials, stop everything."""
+def _learnt(hold) -> str:
+    """Return the key hold the pendant learnt (or was given), for the print-out."""
+    interval = getattr(hold, 'repeat_interval_s', None)  # None: not learnt (or older code)
+    measured = f'{interval * 1e3:.1f} ms' if interval is not None else 'not measured'
+    return (f'key hold: first {hold.first_hold_s * 1e3:.0f} ms, after a repeat '
+            f'{hold.repeat_hold_s * 1e3:.1f} ms (repeat interval {measured})')
+
+
+def run(cycle_ms: int, args: argparse.Namespace, tmp: Path) -> tuple[list, str]:
+    """Start node and simulator at ``cycle_ms``; return the trials' delays and the hold."""
     import rclpy
     from lwr4_fri_bridge.ros.pendant.client import PendantClient
     port = _free_port()
@@ -172,6 +186,10 @@ def _stats(values: list[float]) -> str:
     return f'{v[len(v) // 2]:8.1f} {v[min(len(v) - 1, int(0.95 * len(v)))]:8.1f}'
 
 
+def _load() -> str:
+    return ' '.join(f'{v:.2f}' for v in os.getloadavg())
+
+
 def main() -> None:
     """Run the benchmark and print medians and p95."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[1])
@@ -190,19 +208,22 @@ def main() -> None:
     table = []
     with tempfile.TemporaryDirectory() as tmp:
         for cycle_ms in (int(c) for c in args.cycles_ms.split(',')):
-            print(f'{cycle_ms} ms FRI cycle:', flush=True)
-            results = run(cycle_ms, args, Path(tmp))
-            table.append((cycle_ms, results))
+            print(f'{cycle_ms} ms FRI cycle (load {_load()}):', flush=True)
+            results, learnt = run(cycle_ms, args, Path(tmp))
+            table.append((cycle_ms, results, learnt))
+            print(f'  load after: {_load()}', flush=True)
     print(f"\njog at {args.jog_speed:g} % of A1's speed; key held {args.hold:g} s "
           f'(first repeat after {args.first_gap:g} s, then every {args.repeat * 1e3:g} ms)')
     print(f'{"cycle":>5s} {"n":>3s}   {"key -> first moving cmd":>23s}   '
           f'{"last key -> braking":>19s}   {"last key -> standstill":>22s}')
     print(f'{"":>5s} {"":>3s}   {"median      p95 ms":>23s}   {"median      p95 ms":>19s}   '
           f'{"median      p95 ms":>22s}')
-    for cycle_ms, results in table:
+    for cycle_ms, results, _ in table:
         cols = [_stats([r[i] for r in results]) for i in range(3)]
         print(f'{cycle_ms:4d}ms {len(results):3d}   {cols[0]:>23s}   {cols[1]:>19s}   '
               f'{cols[2]:>22s}')
+    for cycle_ms, _, learnt in table:
+        print(f'{cycle_ms:4d}ms {learnt}')
 
 
 if __name__ == '__main__':

@@ -9,8 +9,10 @@ from lwr4_fri_bridge.kinematics import forward_kinematics
 from lwr4_fri_bridge.kinematics.pose import kuka_from_matrix, matrix_from_kuka
 from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 from lwr4_fri_bridge.ros.pendant import arm_view, goals, keys, view
-from lwr4_fri_bridge.ros.pendant.jog_hold import (FIRST_HOLD_MARGIN_S, FIRST_HOLD_S, JogHold,
-                                                  Press, REPEAT_HOLD_S)
+from lwr4_fri_bridge.ros.pendant.jog_hold import (DELAY_WINDOW, FIRST_HOLD_MARGIN_S,
+                                                  FIRST_HOLD_S, INTERVAL_WINDOW, JogHold,
+                                                  LATE_REPEAT_S, Press, REPEAT_HOLD_S,
+                                                  repeat_hold_for)
 from lwr4_fri_bridge.ros.pendant.waypoints import Waypoints
 import numpy as np
 import pytest
@@ -38,6 +40,107 @@ def test_the_first_hold_is_learnt_from_the_terminals_repeat_delay():
     assert hold.first_hold_s == pytest.approx(0.25 + FIRST_HOLD_MARGIN_S)
     hold.press(J, 0.28)
     assert hold.first_hold_s == pytest.approx(0.25 + FIRST_HOLD_MARGIN_S)  # learnt once
+
+
+def _held(hold: JogHold, first: float, times: list[float]) -> list[Press]:
+    """Press J at ``first`` and at each of ``times``; return what each repeat was."""
+    hold.press(J, first)
+    return [hold.press(J, t) for t in times]
+
+
+def test_the_repeat_hold_is_learnt_from_the_terminals_repeat_interval():
+    """80 ms until two repeats gave an interval, then 1.5 x the interval + 5 ms."""
+    hold = JogHold()
+    assert _held(hold, 0.0, [0.3]) == [Press.REPEAT]
+    assert hold.repeat_hold_s == REPEAT_HOLD_S and hold.repeat_interval_s is None
+    repeats = [0.3 + 0.033 * k for k in range(1, 10)]
+    assert all(p is Press.REPEAT for p in [hold.press(J, t) for t in repeats])
+    assert hold.repeat_interval_s == pytest.approx(0.033)
+    assert hold.repeat_hold_s == pytest.approx(0.0545)
+    last = repeats[-1]
+    assert hold.current(last + 0.054) == J and hold.current(last + 0.055) is None
+
+
+def test_the_learnt_repeat_hold_is_bounded():
+    """1.5 x interval + 5 ms within 45..120 ms."""
+    assert repeat_hold_for(0.033) == pytest.approx(0.0545)
+    assert repeat_hold_for(0.01) == pytest.approx(0.045)
+    assert repeat_hold_for(0.0) == pytest.approx(0.045)
+    assert repeat_hold_for(0.1) == pytest.approx(0.12)
+    hold = JogHold()
+    _held(hold, 0.0, [0.3, 0.301, 0.302])        # two repeats 1 ms apart (a burst)
+    assert hold.repeat_hold_s == pytest.approx(0.045)
+
+
+def test_one_early_repeat_does_not_make_the_jog_stutter():
+    """A repeat 20 ms early shortens no hold: the next one, on time again, still holds."""
+    hold = JogHold()
+    times = [0.3 + 0.033 * k for k in range(6)]
+    times[3] -= 0.020                            # 13 ms after the one before, 53 ms before
+    assert _held(hold, 0.0, times) == [Press.REPEAT] * len(times)
+    assert hold.repeat_interval_s == pytest.approx(0.053)
+
+
+def test_a_late_repeat_lengthens_the_hold_until_it_leaves_the_window():
+    """The hold follows the longest of the last INTERVAL_WINDOW intervals."""
+    hold = JogHold()
+    _held(hold, 0.0, [0.3, 0.333, 0.378])        # 33 ms, then 45 ms
+    assert hold.repeat_hold_s == pytest.approx(repeat_hold_for(0.045))
+    t = 0.378
+    for _ in range(INTERVAL_WINDOW - 1):
+        t += 0.033
+        hold.press(J, t)
+    assert hold.repeat_hold_s == pytest.approx(repeat_hold_for(0.045))
+    hold.press(J, t + 0.033)                     # the 45 ms interval leaves the window
+    assert hold.repeat_hold_s == pytest.approx(repeat_hold_for(0.033))
+
+
+def test_a_late_repeat_restarts_the_jog_and_lengthens_the_hold():
+    """A repeat 70 ms after the last (hold 54.5 ms) is NEW, then held 1.5 x 70 + 5 ms."""
+    hold = JogHold()
+    assert _held(hold, 0.0, [0.3, 0.333, 0.366]) == [Press.REPEAT] * 3
+    assert hold.current(0.366 + 0.055) is None           # the jog brakes here
+    assert hold.press(J, 0.436) is Press.NEW             # and restarts at once
+    assert hold.repeat_hold_s == pytest.approx(repeat_hold_for(0.07))
+    assert hold.current(0.436 + 0.109) == J              # not the first hold: 110 ms
+    assert hold.current(0.436 + 0.111) is None
+    assert hold.press(J, 0.469) is Press.REPEAT
+    assert hold.first_hold_s == pytest.approx(0.3 + FIRST_HOLD_MARGIN_S)
+
+
+def test_a_stall_between_repeats_does_not_teach_a_short_first_hold():
+    """A gap longer than LATE_REPEAT_S but shorter than the first hold teaches nothing."""
+    hold = JogHold()
+    _held(hold, 0.0, [0.3, 0.333, 0.366])
+    learnt = hold.first_hold_s
+    stall = 0.366 + LATE_REPEAT_S + 0.05
+    assert hold.press(J, stall) is Press.NEW             # held for the first hold again
+    assert hold.current(stall + learnt - 0.001) == J
+    assert hold.press(J, stall + 0.033) is Press.REPEAT  # the next repeat, 33 ms on
+    assert hold.first_hold_s == pytest.approx(learnt)    # not 33 ms + the margin
+
+
+def test_one_short_first_gap_does_not_shorten_the_first_hold():
+    """The first hold follows the longest of the last DELAY_WINDOW delays."""
+    hold = JogHold()
+    _held(hold, 0.0, [0.3])
+    _held(hold, 5.0, [5.05])       # the first event taken 250 ms late, the repeat on time
+    assert hold.first_hold_s == pytest.approx(0.3 + FIRST_HOLD_MARGIN_S)
+    for k in range(DELAY_WINDOW):  # the terminal's delay is now 250 ms
+        _held(hold, 10.0 + k, [10.25 + k])
+    assert hold.first_hold_s == pytest.approx(0.25 + FIRST_HOLD_MARGIN_S)
+
+
+def test_the_learnt_repeat_hold_stays_for_the_next_key_and_not_without_learning():
+    """The interval is the terminal's: kept after a release; learn=False keeps 80 ms."""
+    hold = JogHold()
+    _held(hold, 0.0, [0.3, 0.333, 0.366])
+    hold.release()
+    assert _held(hold, 5.0, [5.3]) == [Press.REPEAT]
+    assert hold.current(5.3 + 0.054) == J and hold.current(5.3 + 0.055) is None
+    fixed = JogHold(learn=False)
+    _held(fixed, 0.0, [0.3, 0.333, 0.366])
+    assert fixed.repeat_hold_s == REPEAT_HOLD_S and fixed.first_hold_s == FIRST_HOLD_S
 
 
 def test_another_key_or_a_release_ends_the_hold():

@@ -7,26 +7,62 @@ Terminals report no key release. A held key sends one event, then, after the ter
 repeat delay (typically 250-660 ms), one event per repeat interval (typically 25-40 ms).
 :class:`JogHold` bridges the first gap (so the jog does not stutter before the first
 repeat) and, once repeats come, holds the key only a little longer than the interval (so
-the jog stops soon after the last event). The gap before the first repeat is learnt from
-the terminal: after one held key, a tap moves no longer than that gap. No ROS, no UI;
-times are monotonic seconds given by the caller.
+the jog stops soon after the last event). Both are learnt from the terminal: the gap
+before the first repeat from each held key pressed after a silence (the longest of the
+last :data:`DELAY_WINDOW` plus 60 ms: after one held key, a tap moves no longer than that
+gap), the interval from the repeats (:func:`repeat_hold_for`: 1.5 times the longest of the
+last :data:`INTERVAL_WINDOW` intervals plus 5 ms, within 45..120 ms). The longest, so that
+one event the pendant took late (a busy machine handles queued key events back to back)
+does not shorten a hold and make the jog stutter. A repeat that comes after its hold ran out (a busy machine, a network pause
+over SSH) restarts the jog at once and lengthens the hold; it is not taken for a new
+press, whose first repeat would teach a far too short first gap. No ROS, no UI; times are
+monotonic seconds given by the caller.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 import enum
 from typing import Hashable
 
 #: Hold after the first event of a key before its first repeat is seen, s (covers a 500 ms
 #: repeat delay, the common default); replaced by the measured delay once seen.
 FIRST_HOLD_S = 0.55
-#: Hold after a repeat, s: the node's jog starts braking this long after the last event.
+#: Hold after a repeat until the terminal's repeat interval is measured, s (covers
+#: intervals up to 80 ms); replaced by :func:`repeat_hold_for` of the measured interval.
 REPEAT_HOLD_S = 0.08
 #: The learnt first hold is the measured delay plus this, s.
 FIRST_HOLD_MARGIN_S = 0.06
 #: Bounds of the learnt first hold, s.
 FIRST_HOLD_RANGE_S = (0.15, 1.0)
+#: The first hold follows the longest of this many last measured repeat delays.
+DELAY_WINDOW = 3
+#: The learnt repeat hold is this many repeat intervals plus :data:`REPEAT_HOLD_MARGIN_S`:
+#: a repeat may come half an interval late without the jog stuttering.
+REPEAT_HOLD_FACTOR = 1.5
+#: Added to the learnt repeat hold, s (the pendant's own wake-up jitter).
+REPEAT_HOLD_MARGIN_S = 0.005
+#: Bounds of the learnt repeat hold, s.
+REPEAT_HOLD_RANGE_S = (0.045, 0.12)
+#: The repeat hold follows the longest of this many last intervals (one early repeat does
+#: not shorten it; one late one lengthens it until it leaves the window).
+INTERVAL_WINDOW = 8
+#: The same key again this soon after a repeat, though the hold ran out, is a late repeat
+#: (the terminal still repeats; no terminal's repeat delay is this short), s.
+LATE_REPEAT_S = 0.15
+
+
+def repeat_hold_for(interval_s: float) -> float:
+    """
+    Return the hold after a repeat for a terminal repeating every ``interval_s`` s.
+
+    ``REPEAT_HOLD_FACTOR * interval_s + REPEAT_HOLD_MARGIN_S`` within
+    :data:`REPEAT_HOLD_RANGE_S`: 54.5 ms for the common 33 ms (30 Hz), 45 ms from 26.7 ms
+    down, 120 ms from 76.7 ms up.
+    """
+    low, high = REPEAT_HOLD_RANGE_S
+    return min(high, max(low, REPEAT_HOLD_FACTOR * interval_s + REPEAT_HOLD_MARGIN_S))
 
 
 class Press(enum.Enum):
@@ -43,7 +79,8 @@ class JogHold:
 
     :param first_hold_s: hold after a key's first event until its first repeat, s
     :param repeat_hold_s: hold after each repeat, s
-    :param learn: learn ``first_hold_s`` from the first repeat seen
+    :param learn: learn ``first_hold_s`` from the keys' first repeats and ``repeat_hold_s``
+        from the intervals between repeats (:func:`repeat_hold_for`)
     """
 
     first_hold_s: float = FIRST_HOLD_S
@@ -51,22 +88,53 @@ class JogHold:
     learn: bool = True
     _command: Hashable | None = None
     _pressed_at: float = 0.0
+    _last_event: float = 0.0
     _until: float = 0.0
     _repeated: bool = False
+    _fresh: bool = False
+    _intervals: deque[float] = field(default_factory=lambda: deque(maxlen=INTERVAL_WINDOW))
+    _delays: deque[float] = field(default_factory=lambda: deque(maxlen=DELAY_WINDOW))
+
+    @property
+    def repeat_interval_s(self) -> float | None:
+        """Return the repeat interval the hold follows (the longest recent one), s; or None."""
+        return max(self._intervals) if self._intervals else None
 
     def press(self, command: Hashable, now: float) -> Press:
-        """Register a key event for ``command`` at ``now``; return whether it is new."""
-        if command == self._command and now < self._until:
-            if not self._repeated and self.learn:
+        """
+        Register a key event for ``command`` at ``now``; return whether it is new.
+
+        A repeat within the hold is a ``REPEAT``. The same key after the hold ran out is
+        ``NEW`` (the jog restarts at once); if it comes within :data:`LATE_REPEAT_S` of a
+        repeat it is a late repeat: its gap is learnt as an interval and the short repeat
+        hold follows it. The first delay is learnt only from a key pressed after at least
+        ``first_hold_s`` of silence, so a stall between repeats is not taken for it.
+        """
+        same, gap = command == self._command, now - self._last_event
+        if same and now < self._until:
+            if self.learn and not self._repeated and self._fresh:
+                self._delays.append(now - self._pressed_at)
                 low, high = FIRST_HOLD_RANGE_S
-                self.first_hold_s = min(high, max(low, now - self._pressed_at
-                                                  + FIRST_HOLD_MARGIN_S))
+                self.first_hold_s = min(high, max(low, max(self._delays) + FIRST_HOLD_MARGIN_S))
+            elif self.learn and self._repeated:
+                self._learn_interval(gap)
             self._repeated = True
-            self._until = now + self.repeat_hold_s
+            self._last_event, self._until = now, now + self.repeat_hold_s
             return Press.REPEAT
-        self._command, self._pressed_at, self._repeated = command, now, False
+        if same and self._repeated and gap <= LATE_REPEAT_S:
+            if self.learn:
+                self._learn_interval(gap)
+            self._last_event, self._until = now, now + self.repeat_hold_s
+            return Press.NEW
+        self._fresh = not same or gap >= self.first_hold_s
+        self._command, self._pressed_at, self._last_event = command, now, now
+        self._repeated = False
         self._until = now + self.first_hold_s
         return Press.NEW
+
+    def _learn_interval(self, interval_s: float) -> None:
+        self._intervals.append(interval_s)
+        self.repeat_hold_s = repeat_hold_for(max(self._intervals))
 
     def current(self, now: float) -> Hashable | None:
         """Return the command held at ``now``, None once its hold ran out."""

@@ -68,11 +68,11 @@ def velocity(stream, dt=DT):
 
 
 def test_default_limits_follow_the_datasheet():
-    """Velocity = datasheet speed, acceleration 2.5 x, jerk 10 x that, per joint."""
+    """Velocity = datasheet speed, acceleration 2.5 x, jerk 25 x that, per joint."""
     lim = MotionLimits.default()
     assert lim.velocity == LWR4_LIMITS.velocity
     for v, a, j in zip(lim.velocity, lim.acceleration, lim.jerk):
-        assert a == pytest.approx(2.5 * v) and j == pytest.approx(10.0 * a)
+        assert a == pytest.approx(2.5 * v) and j == pytest.approx(25.0 * a)
     assert lim.upper[0] == pytest.approx(LWR4_LIMITS.upper[0] - math.radians(2.0))
     assert lim.guard_upper[0] == pytest.approx(LWR4_LIMITS.upper[0] - math.radians(0.3))
 

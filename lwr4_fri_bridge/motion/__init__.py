@@ -12,7 +12,7 @@ an object the control loop steps once per FRI cycle.
 **Limits.** :class:`MotionLimits` holds per-joint velocity, acceleration and jerk limits, the
 Cartesian (TCP) linear and angular speed/acceleration/jerk limits and the position margins.
 ``MotionLimits.default()`` takes the datasheet joint speeds and sets acceleration = 2.5 x
-velocity per second and jerk = 10 x acceleration per second (0.4 s to full speed, 0.1 s
+velocity per second and jerk = 25 x acceleration per second (0.4 s to full speed, 0.04 s
 acceleration ramps); Cartesian 0.5 m/s and 90 deg/s with the same ratios; motions keep 2 deg
 from the hard joint limits, the guard 0.3 deg. ``limits.scaled(x)`` applies a speed override
 ``x`` in 0.01 .. 1: velocity x ``x``, acceleration x ``x**2``, jerk x ``x**3``, which plays the

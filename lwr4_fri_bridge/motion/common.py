@@ -28,8 +28,9 @@ OVERRIDE_RANGE = (0.01, 1.0)
 
 #: Default acceleration limit per unit of velocity limit, 1/s (full speed in 0.4 s + ramps).
 ACCEL_PER_VELOCITY = 2.5
-#: Default jerk limit per unit of acceleration limit, 1/s (acceleration ramps take 0.1 s).
-JERK_PER_ACCEL = 10.0
+#: Default jerk limit per unit of acceleration limit, 1/s (acceleration ramps take 0.04 s, so
+#: a stop from a slow jog, 10 % of the speed limit, takes 0.08 s).
+JERK_PER_ACCEL = 25.0
 
 
 def _positive_tuple(name: str, values: Sequence[float], n: int) -> None:
@@ -128,11 +129,11 @@ class MotionLimits:
         Return the limits derived from the LWR4+ datasheet speeds.
 
         Velocity: the datasheet joint speeds (112.5 deg/s, A4 180 deg/s). Acceleration:
-        2.5 x velocity per second (full speed after 0.4 s plus the ramps). Jerk: 10 x
-        acceleration per second (acceleration ramps of 0.1 s): soft, human-friendly motion
-        on a light-weight arm, about 1/3 of the KRC's own axis dynamics; raise them in the
-        configuration for faster cycles. The Cartesian limits follow the same ratios from
-        0.5 m/s and 90 deg/s.
+        2.5 x velocity per second (full speed after 0.4 s plus the ramps). Jerk: 25 x
+        acceleration per second (acceleration ramps of 0.04 s): smooth motion on a
+        light-weight arm that still stops a slow jog quickly (from 10 % of A1's speed,
+        11.25 deg/s, in 0.08 s: ``2 sqrt(v / jerk)``); change them in the configuration.
+        The Cartesian limits follow the same ratios from 0.5 m/s and 90 deg/s.
         """
         velocity = LWR4_LIMITS.velocity
         acceleration = tuple(ACCEL_PER_VELOCITY * v for v in velocity)

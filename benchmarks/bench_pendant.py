@@ -12,7 +12,8 @@ in all) and reads every cycle from the node's state ring (no DDS in the measurem
   measurement answered by the first command that differs from the resting position
   (the answer leaves within the same cycle);
 - ``last key -> braking``: from the last key event to the first cycle after it whose
-  commanded step is below 99 % of the largest step (the jog decelerates);
+  commanded step is below 99.9 % of the largest step (the jog decelerates: within 3 ms of
+  the start of a jerk-limited stop from 10 %; 99 % took 6-9 ms);
 - ``last key -> standstill``: from the last key event to the last cycle whose command
   differs from the one before (the arm then stands).
 
@@ -105,7 +106,7 @@ def _delays(rows: list[tuple[int, float, int]], press_ns: int,
         return 'no motion seen'
     steps = [(after[i][0], abs(after[i][1] - after[i - 1][1])) for i in range(1, len(after))]
     peak = max(step for _, step in steps)
-    braking = next((s for s, step in steps if s > last_ns and step < 0.99 * peak), None)
+    braking = next((s for s, step in steps if s > last_ns and step < 0.999 * peak), None)
     still = max(s for s, step in steps if step > 1e-12)
     if braking is None:
         return 'no braking seen'

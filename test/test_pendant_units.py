@@ -11,8 +11,8 @@ from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 from lwr4_fri_bridge.ros.pendant import arm_view, goals, keys, view
 from lwr4_fri_bridge.ros.pendant.jog_hold import (DELAY_WINDOW, FIRST_HOLD_MARGIN_S,
                                                   FIRST_HOLD_S, INTERVAL_WINDOW, JogHold,
-                                                  LATE_REPEAT_S, Press, REPEAT_HOLD_S,
-                                                  repeat_hold_for)
+                                                  LATE_REPEAT_S, Press, repeat_hold_for,
+                                                  REPEAT_HOLD_S)
 from lwr4_fri_bridge.ros.pendant.waypoints import Waypoints
 import numpy as np
 import pytest
@@ -49,21 +49,22 @@ def _held(hold: JogHold, first: float, times: list[float]) -> list[Press]:
 
 
 def test_the_repeat_hold_is_learnt_from_the_terminals_repeat_interval():
-    """80 ms until two repeats gave an interval, then 1.5 x the interval + 5 ms."""
+    """80 ms until two repeats gave an interval, then 1.25 x the interval + 5 ms."""
     hold = JogHold()
     assert _held(hold, 0.0, [0.3]) == [Press.REPEAT]
     assert hold.repeat_hold_s == REPEAT_HOLD_S and hold.repeat_interval_s is None
     repeats = [0.3 + 0.033 * k for k in range(1, 10)]
     assert all(p is Press.REPEAT for p in [hold.press(J, t) for t in repeats])
     assert hold.repeat_interval_s == pytest.approx(0.033)
-    assert hold.repeat_hold_s == pytest.approx(0.0545)
+    assert hold.repeat_hold_s == pytest.approx(0.04625)
     last = repeats[-1]
-    assert hold.current(last + 0.054) == J and hold.current(last + 0.055) is None
+    assert hold.current(last + 0.046) == J and hold.current(last + 0.047) is None
 
 
 def test_the_learnt_repeat_hold_is_bounded():
-    """1.5 x interval + 5 ms within 45..120 ms."""
-    assert repeat_hold_for(0.033) == pytest.approx(0.0545)
+    """1.25 x interval + 5 ms within 45..120 ms."""
+    assert repeat_hold_for(0.033) == pytest.approx(0.04625)
+    assert repeat_hold_for(0.06) == pytest.approx(0.08)
     assert repeat_hold_for(0.01) == pytest.approx(0.045)
     assert repeat_hold_for(0.0) == pytest.approx(0.045)
     assert repeat_hold_for(0.1) == pytest.approx(0.12)
@@ -73,12 +74,12 @@ def test_the_learnt_repeat_hold_is_bounded():
 
 
 def test_one_early_repeat_does_not_make_the_jog_stutter():
-    """A repeat 20 ms early shortens no hold: the next one, on time again, still holds."""
+    """A repeat 12 ms early shortens no hold: the next one, on time again, still holds."""
     hold = JogHold()
-    times = [0.3 + 0.033 * k for k in range(6)]
-    times[3] -= 0.020                            # 13 ms after the one before, 53 ms before
+    times = [0.3 + 0.040 * k for k in range(6)]  # a terminal repeating every 40 ms: 55 ms hold
+    times[3] -= 0.012                            # 28 ms after the one before, 52 ms before
     assert _held(hold, 0.0, times) == [Press.REPEAT] * len(times)
-    assert hold.repeat_interval_s == pytest.approx(0.053)
+    assert hold.repeat_interval_s == pytest.approx(0.052)
 
 
 def test_a_late_repeat_lengthens_the_hold_until_it_leaves_the_window():
@@ -96,14 +97,14 @@ def test_a_late_repeat_lengthens_the_hold_until_it_leaves_the_window():
 
 
 def test_a_late_repeat_restarts_the_jog_and_lengthens_the_hold():
-    """A repeat 70 ms after the last (hold 54.5 ms) is NEW, then held 1.5 x 70 + 5 ms."""
+    """A repeat 70 ms after the last (hold 46 ms) is NEW, then held 1.25 x 70 + 5 ms."""
     hold = JogHold()
     assert _held(hold, 0.0, [0.3, 0.333, 0.366]) == [Press.REPEAT] * 3
-    assert hold.current(0.366 + 0.055) is None           # the jog brakes here
+    assert hold.current(0.366 + 0.047) is None           # the jog brakes here
     assert hold.press(J, 0.436) is Press.NEW             # and restarts at once
     assert hold.repeat_hold_s == pytest.approx(repeat_hold_for(0.07))
-    assert hold.current(0.436 + 0.109) == J              # not the first hold: 110 ms
-    assert hold.current(0.436 + 0.111) is None
+    assert hold.current(0.436 + 0.092) == J              # not the first hold: 92.5 ms
+    assert hold.current(0.436 + 0.093) is None
     assert hold.press(J, 0.469) is Press.REPEAT
     assert hold.first_hold_s == pytest.approx(0.3 + FIRST_HOLD_MARGIN_S)
 
@@ -137,7 +138,7 @@ def test_the_learnt_repeat_hold_stays_for_the_next_key_and_not_without_learning(
     _held(hold, 0.0, [0.3, 0.333, 0.366])
     hold.release()
     assert _held(hold, 5.0, [5.3]) == [Press.REPEAT]
-    assert hold.current(5.3 + 0.054) == J and hold.current(5.3 + 0.055) is None
+    assert hold.current(5.3 + 0.046) == J and hold.current(5.3 + 0.047) is None
     fixed = JogHold(learn=False)
     _held(fixed, 0.0, [0.3, 0.333, 0.366])
     assert fixed.repeat_hold_s == REPEAT_HOLD_S and fixed.first_hold_s == FIRST_HOLD_S

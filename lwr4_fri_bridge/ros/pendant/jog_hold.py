@@ -10,13 +10,13 @@ repeat) and, once repeats come, holds the key only a little longer than the inte
 the jog stops soon after the last event). Both are learnt from the terminal: the gap
 before the first repeat from each held key pressed after a silence (the longest of the
 last :data:`DELAY_WINDOW` plus 60 ms: after one held key, a tap moves no longer than that
-gap), the interval from the repeats (:func:`repeat_hold_for`: 1.5 times the longest of the
-last :data:`INTERVAL_WINDOW` intervals plus 5 ms, within 45..120 ms). The longest, so that
-one event the pendant took late (a busy machine handles queued key events back to back)
-does not shorten a hold and make the jog stutter. A repeat that comes after its hold ran out (a busy machine, a network pause
-over SSH) restarts the jog at once and lengthens the hold; it is not taken for a new
-press, whose first repeat would teach a far too short first gap. No ROS, no UI; times are
-monotonic seconds given by the caller.
+gap), the interval from the repeats (:func:`repeat_hold_for`: 1.25 times the longest of
+the last :data:`INTERVAL_WINDOW` intervals plus 5 ms, within 45..120 ms). The longest, so
+that one event the pendant took late (a busy machine handles queued key events back to
+back) does not shorten a hold and make the jog stutter. A repeat that comes after its
+hold ran out (a busy machine, a network pause over SSH) restarts the jog at once and
+lengthens the hold; it is not taken for a new press, whose first repeat would teach a far
+too short first gap. No ROS, no UI; times are monotonic seconds given by the caller.
 """
 
 from __future__ import annotations
@@ -39,8 +39,11 @@ FIRST_HOLD_RANGE_S = (0.15, 1.0)
 #: The first hold follows the longest of this many last measured repeat delays.
 DELAY_WINDOW = 3
 #: The learnt repeat hold is this many repeat intervals plus :data:`REPEAT_HOLD_MARGIN_S`:
-#: a repeat may come half an interval late without the jog stuttering.
-REPEAT_HOLD_FACTOR = 1.5
+#: a repeat may come a quarter of an interval (plus the margin) later than the latest of
+#: the recent ones without the jog stuttering. Not more: after the hold the node still
+#: needs about 90 ms to stand (10 ms to take the zero command, 80 ms of jerk-limited
+#: braking from a 10 % jog), and the arm must stand 150 ms after the last key.
+REPEAT_HOLD_FACTOR = 1.25
 #: Added to the learnt repeat hold, s (the pendant's own wake-up jitter).
 REPEAT_HOLD_MARGIN_S = 0.005
 #: Bounds of the learnt repeat hold, s.
@@ -58,8 +61,8 @@ def repeat_hold_for(interval_s: float) -> float:
     Return the hold after a repeat for a terminal repeating every ``interval_s`` s.
 
     ``REPEAT_HOLD_FACTOR * interval_s + REPEAT_HOLD_MARGIN_S`` within
-    :data:`REPEAT_HOLD_RANGE_S`: 54.5 ms for the common 33 ms (30 Hz), 45 ms from 26.7 ms
-    down, 120 ms from 76.7 ms up.
+    :data:`REPEAT_HOLD_RANGE_S`: 46.25 ms for the common 33 ms (30 Hz), 45 ms from 32 ms
+    down, 120 ms from 92 ms up.
     """
     low, high = REPEAT_HOLD_RANGE_S
     return min(high, max(low, REPEAT_HOLD_FACTOR * interval_s + REPEAT_HOLD_MARGIN_S))

@@ -5,8 +5,9 @@ How fast the pendant's continuous jog answers a key and stops after the last one
 
 The real pendant App runs headless (textual's ``run_test``) against the real node and
 simulator, at a 1 ms and a 2 ms FRI cycle. Each trial holds a jog key as a terminal
-sends it (one event, ``--first-gap`` s, then a repeat every ``--repeat`` s for ``--hold`` s
-in all) and reads every cycle from the node's state ring (no DDS in the measurement):
+sends it, from a thread on a fixed grid (one event, ``--first-gap`` s, then a repeat every
+``--repeat`` s for ``--hold`` s in all), and reads every cycle from the node's state ring
+(no DDS in the measurement):
 
 - ``key -> first moving command``: from sending the first key event to the receipt of the
   measurement answered by the first command that differs from the resting position
@@ -48,7 +49,7 @@ from bench_common import start_simulator  # noqa: E402
 from lwr4_fri_bridge.loop.ring import RingReader  # noqa: E402
 from lwr4_fri_bridge.loop.ring_record import OFFSETS  # noqa: E402
 from lwr4_fri_bridge.robot_types import FriState  # noqa: E402
-from pendant_helpers import hold_key  # noqa: E402
+from textual import events  # noqa: E402
 
 
 class CommandTap:
@@ -82,6 +83,30 @@ class CommandTap:
         self._stop.set()
         self._thread.join()
         self._reader.close()
+
+
+def terminal_hold(app, key: str, seconds: float, first_gap_s: float,
+                  interval_s: float) -> float:
+    """
+    Send ``key`` held for ``seconds`` as a terminal does, from a thread of its own.
+
+    One event, then after ``first_gap_s`` one every ``interval_s`` on a fixed grid,
+    whatever the App is doing (the terminal's repeats do not wait for the pendant; the
+    App takes them as its event loop allows). Blocks; returns when the last event was
+    sent (monotonic s).
+    """
+    start = time.monotonic()
+    times = [start]
+    while first_gap_s + (len(times) - 1) * interval_s < seconds:
+        times.append(start + first_gap_s + (len(times) - 1) * interval_s)
+    last = start
+    for when in times:
+        time.sleep(max(0.0, when - time.monotonic()))
+        event = events.Key(key, key)
+        event.set_sender(app)
+        last = time.monotonic()
+        app._driver.send_message(event)
+    return last
 
 
 def _free_port() -> int:
@@ -121,10 +146,9 @@ async def _trials(client, tap: CommandTap, args: argparse.Namespace) -> tuple[li
         for trial in range(args.trials + 1):
             await asyncio.sleep(args.rest)
             press_ns = time.time_ns()
-            last = await hold_key(app, '2' if trial % 2 == 0 else '1', args.hold,
-                                  args.first_gap, args.repeat)
-            # The ring's stamps are wall-clock ns; hold_key returns the monotonic time of
-            # sending the last event (it sleeps a repeat interval after it).
+            last = await asyncio.to_thread(terminal_hold, app, '2' if trial % 2 == 0 else '1',
+                                           args.hold, args.first_gap, args.repeat)
+            # The ring's stamps are wall-clock ns; ``last`` is monotonic.
             last_ns = time.time_ns() - int((time.monotonic() - last) * 1e9)
             await asyncio.sleep(1.0)
             delays = _delays(tap.take(), press_ns, last_ns)

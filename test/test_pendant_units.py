@@ -3,6 +3,7 @@
 """The pendant's pure parts: key hold, goal entry, step targets, view text (no ROS, no UI)."""
 
 import math
+import time
 
 from lwr4_fri_bridge.errors import ConfigError
 from lwr4_fri_bridge.kinematics import forward_kinematics
@@ -11,8 +12,9 @@ from lwr4_fri_bridge.robot_types import LWR4_LIMITS
 from lwr4_fri_bridge.ros.pendant import arm_view, goals, keys, view
 from lwr4_fri_bridge.ros.pendant.jog_hold import (DELAY_WINDOW, FIRST_HOLD_MARGIN_S,
                                                   FIRST_HOLD_S, INTERVAL_WINDOW, JogHold,
-                                                  LATE_REPEAT_S, Press, repeat_hold_for,
-                                                  REPEAT_HOLD_S)
+                                                  key_time, LATE_REPEAT_S, Press,
+                                                  repeat_hold_for, REPEAT_HOLD_S)
+from lwr4_fri_bridge.ros.pendant.jogger import Jogger
 from lwr4_fri_bridge.ros.pendant.waypoints import Waypoints
 import numpy as np
 import pytest
@@ -142,6 +144,32 @@ def test_the_learnt_repeat_hold_stays_for_the_next_key_and_not_without_learning(
     fixed = JogHold(learn=False)
     _held(fixed, 0.0, [0.3, 0.333, 0.366])
     assert fixed.repeat_hold_s == REPEAT_HOLD_S and fixed.first_hold_s == FIRST_HOLD_S
+
+
+def test_a_key_counts_from_when_it_came_not_when_the_app_took_it():
+    """The event's own stamp if it is recent, else the App's clock."""
+    assert key_time(9.98, 10.0) == 9.98
+    assert key_time(None, 10.0) == 10.0
+    assert key_time(10.5, 10.0) == 10.0       # in the future: another clock
+    assert key_time(2.0, 10.0) == 10.0        # too old: another clock
+
+
+def test_the_jogger_restarts_for_a_repeat_handled_after_its_hold_ran_out():
+    """A repeat that came within its hold but was handled late is sent at once."""
+    sent = []
+    jogger = Jogger(lambda command, moving: sent.append((command, moving)),
+                    JogHold(first_hold_s=0.3, repeat_hold_s=60.0, learn=False), period_s=60.0)
+    try:
+        t = time.monotonic()
+        assert jogger.key(J, t - 0.5) is Press.NEW      # handled after its hold: not sent
+        assert sent == []
+        assert jogger.key(J, t - 0.25) is Press.REPEAT  # came within it: held 60 s from then
+        assert sent[0] == (J, True)
+        assert jogger.key(K, t) is Press.NEW            # another key: a zero, then it
+        assert (J, False) in sent and sent[-1] == (K, True)
+    finally:
+        jogger.close()
+    assert sent[-1] == (K, False)
 
 
 def test_another_key_or_a_release_ends_the_hold():

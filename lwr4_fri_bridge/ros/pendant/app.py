@@ -22,7 +22,7 @@ from lwr4_fri_bridge.ros.move_cli import MoveError
 from lwr4_fri_bridge.ros.pendant import goals, keys, view
 from lwr4_fri_bridge.ros.pendant.arm_view import arm_views
 from lwr4_fri_bridge.ros.pendant.client import MAX_ANGULAR_SPEED, PendantClient
-from lwr4_fri_bridge.ros.pendant.jog_hold import JogHold, Press
+from lwr4_fri_bridge.ros.pendant.jog_hold import JogHold, key_time, Press
 from lwr4_fri_bridge.ros.pendant.jogger import Jogger
 from lwr4_fri_bridge.ros.pendant.teach_panel import TeachActions, TeachPanel
 from lwr4_fri_bridge.ros.pendant.waypoint_panel import WaypointPanel
@@ -174,16 +174,16 @@ class PendantApp(TeachActions, App):
                 event.stop()
                 event.prevent_default()
             return
-        if self.key_event(event.key, event.character):
+        if self.key_event(event.key, event.character, event.time):
             event.stop()
             event.prevent_default()
 
-    def key_event(self, key: str, character: str | None) -> bool:
-        """Act on one key event; return True if it was the pendant's."""
+    def key_event(self, key: str, character: str | None, stamp: float | None = None) -> bool:
+        """Act on one key event (``stamp``: textual's, monotonic s); True if the pendant's."""
         table = keys.JOINT_KEYS if self.panel == 'joint' else keys.CARTESIAN_KEYS
         char = character if character and character.isprintable() else key
         if char in table and key not in ('space',):
-            self.jog_key(*table[char])
+            self.jog_key(*table[char], stamp)
             return True
         action = keys.command_for(key) or (keys.command_for(char) if char else None)
         if action is None:
@@ -191,13 +191,13 @@ class PendantApp(TeachActions, App):
         getattr(self, f'action_{action}')()
         return True
 
-    def jog_key(self, axis: int, sign: int) -> None:
+    def jog_key(self, axis: int, sign: int, stamp: float | None = None) -> None:
         """Act on a jog key event: continuous (held by auto-repeat) or one step."""
         command: Hashable = (self.panel, axis, sign, self.tool_frame)
         if not self.step_mode:
-            self.jogger.key(command)
+            self.jogger.key(command, stamp)
             return
-        if self._step_hold.press(command, time.monotonic()) is not Press.NEW:
+        if self._step_hold.press(command, key_time(stamp, time.monotonic())) is not Press.NEW:
             return  # auto-repeat: one step per press
         step = sign * goals.STEP_SIZES[self.step_index]
         if self.panel == 'joint':

@@ -51,6 +51,8 @@ REPEAT_HOLD_RANGE_S = (0.045, 0.12)
 #: The repeat hold follows the longest of this many last intervals (one early repeat does
 #: not shorten it; one late one lengthens it until it leaves the window).
 INTERVAL_WINDOW = 8
+#: A key event's own stamp is used if it is at most this old, s (:func:`key_time`).
+MAX_EVENT_AGE_S = 1.0
 #: The same key again this soon after a repeat, though the hold ran out, is a late repeat
 #: (the terminal still repeats; no terminal's repeat delay is this short), s.
 LATE_REPEAT_S = 0.15
@@ -66,6 +68,20 @@ def repeat_hold_for(interval_s: float) -> float:
     """
     low, high = REPEAT_HOLD_RANGE_S
     return min(high, max(low, REPEAT_HOLD_FACTOR * interval_s + REPEAT_HOLD_MARGIN_S))
+
+
+def key_time(stamp: float | None, now: float) -> float:
+    """
+    Return when a key event came (monotonic s): its own ``stamp`` if it is one, else ``now``.
+
+    Textual stamps each event with ``time.monotonic()`` when its driver reads it from the
+    terminal, before the App's event loop takes it (a redraw may hold the loop for tens of
+    ms); the stamp keeps that wait out of the learnt intervals and the holds. A stamp in
+    the future or more than :data:`MAX_EVENT_AGE_S` old is of another clock: ``now``.
+    """
+    if stamp is not None and 0.0 <= now - stamp <= MAX_EVENT_AGE_S:
+        return stamp
+    return now
 
 
 class Press(enum.Enum):

@@ -16,7 +16,7 @@ import threading
 import time
 from typing import Callable, Hashable
 
-from lwr4_fri_bridge.ros.pendant.jog_hold import JogHold, Press
+from lwr4_fri_bridge.ros.pendant.jog_hold import JogHold, key_time, Press
 
 #: How often a held jog is sent again, s (the node's dead-man is 0.1 s by default).
 SEND_PERIOD_S = 0.02
@@ -46,13 +46,23 @@ class Jogger:
         self._thread.start()
 
     def key(self, command: Hashable, now: float | None = None) -> Press:
-        """Register a key event for ``command``; a new command is sent at once."""
-        now = time.monotonic() if now is None else now
+        """
+        Register a key event for ``command`` that came at ``now`` (monotonic s; None: now).
+
+        ``now`` may be the event's own stamp (taken as
+        :func:`~lwr4_fri_bridge.ros.pendant.jog_hold.key_time` says).
+
+        A new command is sent at once (after a zero for another one running), and so is a
+        repeat the thread has already sent the zero for (it came in time but was handled
+        after its hold ran out), as long as its hold lasts.
+        """
+        now = key_time(now, time.monotonic())
         with self._lock:
             press = self.hold.press(command, now)
-            if press is Press.NEW:
-                if self._last is not None and self._last != command:
-                    self._send(self._last, False)
+            if self._last is not None and self._last != command:
+                self._send(self._last, False)
+                self._last = None
+            if self._last is None and self.hold.current(time.monotonic()) == command:
                 self._send(command, True)
                 self._last = command
                 self._wake.notify()

@@ -85,9 +85,14 @@ def test_joint_impedance_deflects_and_the_node_reports_torque_and_gains(bridge):
     assert bridge.external.effort[3] == pytest.approx(PUSH_NM, abs=1e-3)
     assert bridge.status['joint_stiffness'] == ' '.join(['500'] * 7)
     assert bridge.status['joint_damping'] == ' '.join(['0.7'] * 7)
-    keys = {kv.key: kv.value for array in bridge.diagnostics[-3:] for status in array.status
-            for kv in status.values}
-    assert keys.get('control_mode') == 'joint_impedance'
+
+    def diagnosed_mode() -> str | None:
+        keys = {kv.key: kv.value for array in bridge.diagnostics[-3:]
+                for status in array.status for kv in status.values}
+        return keys.get('control_mode')
+    # /diagnostics comes at its own rate: a loaded machine may not have sent one since.
+    assert bridge.spin_until(lambda: diagnosed_mode() == 'joint_impedance', 10.0), \
+        diagnosed_mode()
     wrench = WrenchStamped()
     wrench.wrench.force.z = 1.0
     bridge.wrench_pub.publish(wrench)

@@ -6,8 +6,11 @@ The pendant's ROS side: a client of one bridge node, with no UI.
 It talks to the node only through its topics, services and parameters (see
 ``msg_docs/ros_interface.md``), so it drives the simulator and the robot alike, in any
 namespace. Its own executor spins in a thread; every method may be called from any thread
-(the UI's). ``joint_states`` is taken raw and decoded only when the view asks, so the
-1 kHz topic costs a callback that keeps the bytes and nothing more.
+(the UI's). ``joint_states`` comes at the FRI rate (1 kHz) but is shown at the view's rate:
+its subscription (depth 1) belongs to a second node that no executor spins, and
+:meth:`PendantClient.joints` takes the newest sample when asked. The pendant does nothing per
+cycle (a callback per message cost its executor and the interpreter lock a thousand wake-ups
+a second, which delayed its jog commands).
 """
 
 from __future__ import annotations
@@ -74,7 +77,8 @@ class PendantClient:
         self._node = Node(f'lwr4_pendant_{os.getpid()}', context=context)
         self._lock = threading.Lock()
         self._joint_raw: bytes | None = None
-        self.joint_messages = 0  # joint_states received
+        self._joint_lock = threading.Lock()
+        self.joint_messages = 0  # joint_states samples taken
         self._status: dict[str, str] = {}
         self._link: dict[str, str] = {}
         self._link_message = ''
@@ -87,8 +91,10 @@ class PendantClient:
         self._set_at: dict[str, float] = {}  # when this pendant set a parameter last
         n, b = self._node, self.bridge
         fresh = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        n.create_subscription(JointState, f'{ns}/joint_states', self._on_joints, fresh,
-                              raw=True)
+        # Never spun: joints() takes the newest sample itself (module docstring).
+        self._joint_node = Node(f'lwr4_pendant_{os.getpid()}_joints', context=context)
+        self._joint_sub = self._joint_node.create_subscription(
+            JointState, f'{ns}/joint_states', lambda _: None, fresh, raw=True)
         n.create_subscription(DiagnosticStatus, f'{b}/motion_status', self._on_status,
                               LATCHED)
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
@@ -119,10 +125,6 @@ class PendantClient:
                     raise
                 return
 
-    def _on_joints(self, data: bytes) -> None:
-        self._joint_raw = data  # one reference swap; decoded when the view asks
-        self.joint_messages += 1
-
     def _on_status(self, msg: DiagnosticStatus) -> None:
         values = {kv.key: kv.value for kv in msg.values}
         values['message'] = msg.message
@@ -143,6 +145,8 @@ class PendantClient:
         try:
             self._executor.shutdown(timeout_sec=1.0)
             self._node.destroy_node()
+            with self._joint_lock:
+                self._joint_node.destroy_node()
         except Exception:  # noqa: B902 - closing must go on
             pass
 
@@ -194,7 +198,17 @@ class PendantClient:
     # -- what the node reports ---------------------------------------------------------------
     def joints(self) -> tuple[float, ...] | None:
         """Return the latest measured joint positions, FRI order, rad (None: none yet)."""
-        raw = self._joint_raw
+        sub = self._joint_sub
+        with self._joint_lock:
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except Exception:  # noqa: B902 - closed under us: the last sample stands
+                taken = None
+            if taken is not None:
+                self._joint_raw = taken[0]
+                self.joint_messages += 1
+            raw = self._joint_raw
         if raw is None:
             return None
         return tuple(deserialize_message(raw, JointState).position)

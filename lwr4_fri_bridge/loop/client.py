@@ -162,7 +162,7 @@ class LoopClient:
         inc = _finite_vector(increment, N_JOINTS, 'joint increment')
         if speed is not None and not (math.isfinite(speed) and speed > 0.0):
             raise ValueError(f'step speed must be a positive number of rad/s, got {speed!r}')
-        return self._move_to(tuple(a + b for a, b in zip(self._seed(), inc)), speed)
+        return self._move_to(tuple(a + b for a, b in zip(self.start_position(), inc)), speed)
 
     def step_cartesian(self, translation_m: object = (0.0, 0.0, 0.0),
                        rotation_rad: object = (0.0, 0.0, 0.0), *, frame: str = 'base',
@@ -177,9 +177,9 @@ class LoopClient:
         :raises MotionError: the arm is moving, or the step cannot be done (reason given)
         """
         self._at_rest('a Cartesian step')
-        path = cartesian_step_path(self._limits, Setpoint.at_rest(self._seed()), translation_m,
-                                   rotation_rad, frame=frame, tool=self._tool_matrix(tool),
-                                   speed=speed)
+        path = cartesian_step_path(self._limits, Setpoint.at_rest(self.start_position()),
+                                   translation_m, rotation_rad, frame=frame,
+                                   tool=self._tool_matrix(tool), speed=speed)
         return self._post(RequestKind.MOVE_LINEAR, path)
 
     def move_pose(self, pose: object, *, tool: str | None = None,
@@ -196,7 +196,7 @@ class LoopClient:
         :param with_path: also return the TCP path (3x4 row-major frames) of the joint move
         :raises KinematicsError: unreachable or outside the joint limits
         """
-        seed = self._seed()
+        seed = self.start_position()
         tool_matrix = self._tool_matrix(tool)
         q = tuple(float(v) for v in kinematics.inverse_kinematics(
             pose, seed, tool=tool_matrix, elbow_angle=elbow_angle))
@@ -227,7 +227,7 @@ class LoopClient:
         :raises KinematicsError: a point of the path is unreachable or out of the joint range
         """
         self._at_rest('LIN')
-        path = plan_linear_path(self._limits, Setpoint.at_rest(self._seed()), pose,
+        path = plan_linear_path(self._limits, Setpoint.at_rest(self.start_position()), pose,
                                 tool=self._tool_matrix(tool))
         handle = self._post(RequestKind.MOVE_LINEAR, path)
         if not with_path:
@@ -248,8 +248,9 @@ class LoopClient:
         :raises JointLimitError: a waypoint outside the joint range
         """
         self._at_rest('a trajectory')
-        plan = plan_trajectory(self._seed(), points, self._limits, override=self._override,
-                               velocities=velocities, accelerations=accelerations)
+        plan = plan_trajectory(self.start_position(), points, self._limits,
+                               override=self._override, velocities=velocities,
+                               accelerations=accelerations)
         return self._post(RequestKind.MOVE_TRAJECTORY, plan)
 
     def stream_joints(self, q: object) -> MotionHandle:
@@ -417,7 +418,8 @@ class LoopClient:
                               f'{snap.motion.name.lower()} motion (stop it or wait)')
         return snap
 
-    def _seed(self) -> tuple[float, ...]:
+    def start_position(self) -> tuple[float, ...]:
+        """Return where the next motion starts: our last command, else the KRC's, rad."""
         snap = self._snapshot()
         if snap.state is LoopState.COMMAND:
             return snap.q_cmd

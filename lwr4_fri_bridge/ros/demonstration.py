@@ -29,7 +29,6 @@ from lwr4_fri_bridge.errors import BridgeError
 from lwr4_fri_bridge.loop.client import LoopClient
 from lwr4_fri_bridge.loop.demonstration import (Demonstration, demonstration_trajectory,
                                                 MAX_SAMPLES, SAMPLE_PERIOD_S)
-from lwr4_fri_bridge.loop.messages import LoopState
 from lwr4_fri_bridge.loop.modes import ControlMode, MODE_NUMBERS
 from lwr4_fri_bridge.loop.ring import RingReader
 from lwr4_fri_bridge.loop.ring_record import OFFSETS
@@ -173,7 +172,7 @@ class DemonstrationPort:
         if response.message:
             return response
         reason: list[str] = []
-        start = snap.q_cmd if snap.state is LoopState.COMMAND else snap.q_krc_cmd
+        start = self._client.start_position()
 
         def action():
             try:

@@ -79,7 +79,8 @@ class TeachPort:
             response.message = ('no waypoints recorded (~/teach/record)' if not points
                                 else 'no measurement from the KRC yet')
             return response
-        timed = timed_waypoints(snap.q_krc_cmd, points, self._client.config.limits.velocity)
+        timed = timed_waypoints(self._client.start_position(), points,
+                                self._client.limits.velocity)
         handle = self._guarded('teach/replay', time.time_ns(),
                                lambda: self._client.move_trajectory(timed))
         response.success = handle is not None

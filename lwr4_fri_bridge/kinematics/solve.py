@@ -250,11 +250,8 @@ def inverse_kinematics(pose: Pose, q_seed: Sequence[float] | FloatArray, *,
     :raises KinematicsError: if no elbow angle gives ``e1``
     :raises ValueError: on malformed arguments
     """
-    fast = solve_fast(pose, q_seed, tool, elbow_angle, e1, family, weights, limits)
-    if fast is not None:
-        return np.array(fast[1])
-    return np.array(solve_reference(pose, q_seed, tool=tool, elbow_angle=elbow_angle, e1=e1,
-                                    family=family, weights=weights, limits=limits)[1])
+    return np.array(solve(pose, q_seed, tool=tool, elbow_angle=elbow_angle, e1=e1,
+                          family=family, weights=weights, limits=limits)[1])
 
 
 def best_solution(pose: Pose, q_seed: Sequence[float] | FloatArray, *,

@@ -153,7 +153,7 @@ class JogHold:
 
     def _learn_interval(self, interval_s: float) -> None:
         self._intervals.append(interval_s)
-        self.repeat_hold_s = repeat_hold_for(max(self._intervals))
+        self.repeat_hold_s = repeat_hold_for(self.repeat_interval_s)
 
     def current(self, now: float) -> Hashable | None:
         """Return the command held at ``now``, None once its hold ran out."""
